@@ -1,0 +1,15 @@
+//! Pure math for atoc: models, integrators, observer and NMPC. No I/O and no clock: every
+//! time enters as an argument.
+//!
+//! Equation numbers refer to the thesis (`shared/thesis.md`).
+
+pub mod ddr;
+pub mod error;
+pub mod params;
+pub mod rk4;
+pub mod unicycle;
+pub mod wheel;
+
+pub use ddr::{DdrModel, DdrState, WheelInput};
+pub use error::ModelError;
+pub use params::{DdrParams, WheelParams};

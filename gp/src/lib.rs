@@ -1,0 +1,1 @@
+//! Gaussian-process regression. Filled by the GP work.

@@ -1,0 +1,1 @@
+//! Wire protocol. Filled by the protocol work.

@@ -1,0 +1,2 @@
+//! The `atoc` command: subcommands over the workspace's libraries.
+pub mod cli;

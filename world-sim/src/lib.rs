@@ -1,0 +1,1 @@
+//! Ground-truth simulation. Filled by the world-sim work.
