@@ -1,7 +1,27 @@
 //! The 9-state differential-drive robot (5.1.1, 5.1.2): pose kinematics (3.1.7) driven by
 //! two wheels under PI speed loops (A.1.4).
 //!
-//! State `ξ = [x, y, θ, i_r, ω_r, e_r, i_l, ω_l, e_l]`, input `ω_d = [ω_dr, ω_dl]`.
+//! State `ξ = [x, y, θ, i_r, ω_r, e_r, i_l, ω_l, e_l]`, input `ω_d = [ω_dr, ω_dl]`:
+//!
+//! ```text
+//! ẋ = r (ω_r + ω_l)/2 · cos θ,   ẏ = r (ω_r + ω_l)/2 · sin θ,   θ̇ = r/d · (ω_r − ω_l)   (3.1.7)
+//! [i̇_k, ω̇_k, ė_k] = F_k [i_k, ω_k, e_k] + G_k ω_dk,   k ∈ {r, l}                  (A.1.4)
+//! ```
+//!
+//! The Jacobian is block triangular (the pose only integrates the wheel speeds), so its
+//! spectrum is three zeros plus the eigenvalues of `F_r` and `F_l`; it does not depend on the
+//! state. The RK4 step bound (6.1.10) is therefore a constant of the model.
+//!
+//! ## Steps past the bound
+//! A step `dt ≤ T_max` (6.1.10) is one RK4 step: the thesis's own choice at Ts = 0.04 s
+//! (8.2), and what the NMPC predicts with. [`DdrModel::step`] splits a longer step by
+//! Algorithm 1 (6.1.11–6.1.12) into `n = ⌈dt / (T_max/2)⌉` equal substeps with the input
+//! held. Substeps of exactly `T_max` would be stable but useless for the fastest wheel modes:
+//! on Table 3.2 the left wheel's pair gets `|R(hλ)| = 0.95` per substep against the true
+//! `|e^{hλ}| = 0.10`, so a set-point jump rings on for dozens of substeps (measured: wheel
+//! errors of 57–81 % of the change for dt = 2–4 T_max). At `T_max/2` RK4 tracks `e^{hλ}` to
+//! 0.04 per substep (better than the single 0.04 s step, 0.29) and a jump is reproduced to
+//! ≈1 % of its change (`tests/ddr.rs`). [`DdrModel::step_within`] takes any finer bound.
 
 use nalgebra::{Complex, Matrix3, SVector, Vector2, Vector3};
 
@@ -23,6 +43,34 @@ pub mod idx {
     pub const I_L: usize = 6;
     pub const OMEGA_L: usize = 7;
     pub const E_L: usize = 8;
+}
+
+/// Most substeps [`DdrModel::step`] accepts (a step of ~3 days on Table 3.2); beyond it the
+/// step is refused rather than run for minutes.
+pub const MAX_SUBSTEPS: usize = 10_000_000;
+
+/// Substep of a split step, as a fraction of the stability bound (module docs).
+pub const SPLIT_FRACTION: f64 = 0.5;
+
+/// DDR pose kinematics in the matrix form of 3.1.7: `[ẋ, ẏ, θ̇]` from `[ω_r, ω_l]`.
+#[inline]
+pub fn pose_derivative(
+    pose: &Vector3<f64>,
+    omega_r: f64,
+    omega_l: f64,
+    wheel_radius_m: f64,
+    axle_length_m: f64,
+) -> Vector3<f64> {
+    let (s, c) = pose[2].sin_cos();
+    let b = nalgebra::Matrix3x2::new(
+        c / 2.0,
+        c / 2.0,
+        s / 2.0,
+        s / 2.0,
+        1.0 / axle_length_m,
+        -1.0 / axle_length_m,
+    );
+    b * Vector2::new(omega_r, omega_l) * wheel_radius_m
 }
 
 /// The DDR with its matrices precomputed.
@@ -51,7 +99,8 @@ impl DdrModel {
             g_l: wheel::input_matrix(&params.left),
             max_step_s: 0.0,
         };
-        m.max_step_s = rk4::max_stable_step(&m.eigenvalues());
+        let ev = m.eigenvalues();
+        m.max_step_s = rk4::max_stable_step(&ev).min(rk4::max_stable_step_exact(&ev));
         Ok(m)
     }
 
@@ -90,35 +139,84 @@ impl DdrModel {
         ev
     }
 
-    /// 6.1.10: the largest RK4 step that keeps the wheel modes stable.
+    /// 6.1.10: the largest RK4 step that keeps the wheel modes stable, `2.785 / max|λ|`,
+    /// lowered to the exact complex-eigenvalue limit when that is smaller (never the case for
+    /// Table 3.2, where it is 0.05186 s against an exact 0.05238 s).
     pub fn max_stable_step_s(&self) -> f64 {
         self.max_step_s
     }
 
-    /// Substeps Algorithm 1 uses for a step of `dt_s`.
+    /// Exact RK4 stability limit of the wheel modes (`|R(hλ)| ≤ 1` for each eigenvalue).
+    pub fn max_stable_step_exact_s(&self) -> f64 {
+        rk4::max_stable_step_exact(&self.eigenvalues())
+    }
+
+    /// Substeps [`step`](Self::step) uses for `dt_s`: 1 within the bound, else
+    /// `⌈dt / (T_max/2)⌉` (see the module docs).
     pub fn substeps_for(&self, dt_s: f64) -> usize {
-        rk4::substeps_for(dt_s, self.max_step_s)
+        if dt_s <= self.max_step_s {
+            1
+        } else {
+            rk4::substeps_for(dt_s, SPLIT_FRACTION * self.max_step_s)
+        }
     }
 
     /// Advance by `dt_s` with the input held (Algorithm 1). A step past the bound of 6.1.10
-    /// is split into the fewest equal substeps within it, so any positive step is accurate.
+    /// is split into equal substeps of at most `T_max/2` (see the module docs), so any
+    /// positive step stays stable and accurate. Errors: a non-positive, non-finite or
+    /// absurdly long step (more than [`MAX_SUBSTEPS`] substeps) is `BadStep`; a non-finite
+    /// state or input is `NonFinite`.
     pub fn step(&self, x: &DdrState, u: &WheelInput, dt_s: f64) -> Result<DdrState, ModelError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
+        self.check(x, u, dt_s)?;
+        Ok(self.step_unchecked(x, u, dt_s, self.substeps_for(dt_s)))
+    }
+
+    /// Advance by `dt_s` in equal substeps no longer than `max_substep_s` (nor than the
+    /// stability bound): for callers that want a set accuracy, e.g. a ground-truth simulator.
+    pub fn step_within(
+        &self,
+        x: &DdrState,
+        u: &WheelInput,
+        dt_s: f64,
+        max_substep_s: f64,
+    ) -> Result<DdrState, ModelError> {
+        if !(max_substep_s.is_finite() && max_substep_s > 0.0) {
+            return Err(ModelError::BadStep(max_substep_s));
+        }
+        let h = max_substep_s.min(self.max_step_s);
+        if dt_s.is_finite() && dt_s / h > MAX_SUBSTEPS as f64 {
+            return Err(ModelError::BadStep(dt_s));
+        }
+        self.check(x, u, dt_s)?;
+        Ok(self.step_unchecked(x, u, dt_s, rk4::substeps_for(dt_s, h)))
+    }
+
+    fn check(&self, x: &DdrState, u: &WheelInput, dt_s: f64) -> Result<(), ModelError> {
+        let limit = MAX_SUBSTEPS as f64 * SPLIT_FRACTION * self.max_step_s;
+        if !(dt_s.is_finite() && dt_s > 0.0) || dt_s > limit {
             return Err(ModelError::BadStep(dt_s));
         }
         if !x.iter().all(|v| v.is_finite()) {
             return Err(ModelError::NonFinite { what: "DDR state" });
         }
         if !u.iter().all(|v| v.is_finite()) {
-            return Err(ModelError::NonFinite { what: "wheel input" });
+            return Err(ModelError::NonFinite {
+                what: "wheel input",
+            });
         }
-        Ok(self.step_unchecked(x, u, dt_s, self.substeps_for(dt_s)))
+        Ok(())
     }
 
     /// Algorithm 1 with a given number of substeps, without input checks (hot paths that
     /// validated their inputs once).
     #[inline]
-    pub fn step_unchecked(&self, x: &DdrState, u: &WheelInput, dt_s: f64, substeps: usize) -> DdrState {
+    pub fn step_unchecked(
+        &self,
+        x: &DdrState,
+        u: &WheelInput,
+        dt_s: f64,
+        substeps: usize,
+    ) -> DdrState {
         rk4::step_substeps(|y| self.derivative(y, u), x, dt_s, substeps)
     }
 

@@ -5,6 +5,7 @@
 
 pub mod ddr;
 pub mod error;
+pub mod observer;
 pub mod params;
 pub mod rk4;
 pub mod unicycle;
@@ -12,4 +13,5 @@ pub mod wheel;
 
 pub use ddr::{DdrModel, DdrState, WheelInput};
 pub use error::ModelError;
+pub use observer::{MotorObserver, ObserverConfig, ObserverError, WheelObserver, WheelStates};
 pub use params::{DdrParams, WheelParams};

@@ -9,9 +9,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WheelParams {
-    /// Armature resistance R [Ω].
+    /// Armature resistance R \[Ω\].
     pub resistance_ohm: f64,
-    /// Armature inductance L [H].
+    /// Armature inductance L \[H\].
     pub inductance_h: f64,
     /// Motor constant KΦ [N·m/A].
     pub motor_constant: f64,
@@ -78,9 +78,9 @@ impl WheelParams {
 pub struct DdrParams {
     pub right: WheelParams,
     pub left: WheelParams,
-    /// Wheel radius r [m] (Table 3.2).
+    /// Wheel radius r \[m\] (Table 3.2).
     pub wheel_radius_m: f64,
-    /// Distance between the wheels d [m] (Table 3.2).
+    /// Distance between the wheels d \[m\] (Table 3.2).
     pub axle_length_m: f64,
 }
 

@@ -1,5 +1,20 @@
 //! One wheel under its PI speed loop: the linear system of A.1.4,
-//! `ẋ = F x + G ω_d` with `x = [i, ω, e_i]`.
+//! `ẋ = F x + G ω_d` with `x = [i, ω, e_i]`, from the motor (3.1.8) and the PI law (3.1.9):
+//!
+//! ```text
+//! L di/dt = v − R i − KΦ ω,   J dω/dt = KΦ i − b ω,   v = K_p (ω_d − ω) + K_i e_i,   ė_i = ω_d − ω
+//!
+//!     ⎡ −R/L  −(KΦ+K_p)/L  K_i/L ⎤        ⎡ K_p/L ⎤
+//! F = ⎢ KΦ/J     −b/J        0   ⎥,   G = ⎢   0   ⎥                         (A.1.4)
+//!     ⎣   0       −1         0   ⎦        ⎣   1   ⎦
+//! ```
+//!
+//! `det(λI − F) = λ³ + a₂λ² + a₁λ + a₀` with `a₂ = R/L + b/J`,
+//! `a₁ = (R b + KΦ(KΦ+K_p))/(L J)`, `a₀ = KΦ K_i/(L J)` (A.1.6). Routh–Hurwitz: stable iff
+//! `a₂, a₁, a₀ > 0` and `a₂ a₁ > a₀`, i.e. `K_i < (RJ + Lb)/KΦ · a₁` (A.1.7). The thesis
+//! states `K_p > 0` for `a₁ > 0`; that is sufficient, the exact condition is
+//! `KΦ(KΦ+K_p) + R b > 0` ([`routh_hurwitz_stable`]). The speed transfer
+//! `W(s) = KΦ (K_i + s K_p) / (J L Δ(s))` has `W(0) = 1` (A.1.8–A.1.9): the wheel reaches ω_d.
 
 use nalgebra::{Complex, Matrix3, Vector3};
 
@@ -67,8 +82,40 @@ pub fn pi_is_stable(p: &WheelParams) -> bool {
     p.kp > 0.0 && p.ki > 0.0 && p.ki < ki_stability_bound(p)
 }
 
+/// Coefficients `[a₂, a₁, a₀]` of the characteristic polynomial `λ³ + a₂λ² + a₁λ + a₀`
+/// of F (A.1.6).
+pub fn characteristic_polynomial(p: &WheelParams) -> [f64; 3] {
+    let (r, l, k, b, j) = (
+        p.resistance_ohm,
+        p.inductance_h,
+        p.motor_constant,
+        p.friction,
+        p.inertia_kg_m2,
+    );
+    [
+        r / l + b / j,
+        (r * b + k * (k + p.kp)) / (l * j),
+        k * p.ki / (l * j),
+    ]
+}
+
+/// Exact Routh–Hurwitz test on A.1.6 (all eigenvalues in the open left half-plane). Agrees
+/// with [`pi_is_stable`] whenever `K_p > 0`; also covers `K_p ≤ 0` with `KΦ(KΦ+K_p) + Rb > 0`.
+pub fn routh_hurwitz_stable(p: &WheelParams) -> bool {
+    let [a2, a1, a0] = characteristic_polynomial(p);
+    a2 > 0.0 && a1 > 0.0 && a0 > 0.0 && a2 * a1 > a0
+}
+
+/// DC gain `W(0)` of the speed loop, `ω / ω_d` at steady state (A.1.8): 1 whenever
+/// `K_i ≠ 0`, computed here as `−[0 1 0] F⁻¹ G` (`None` if F is singular).
+pub fn dc_gain(p: &WheelParams) -> Option<f64> {
+    let x = state_matrix(p).lu().solve(&input_matrix(p))?;
+    Some(-x[1])
+}
+
 /// Steady state reached under a constant ω_d (A.1.9): ω = ω_d, i balancing friction,
 /// e_i holding the voltage that sustains it.
+/// Needs `K_i ≠ 0` (otherwise e_i is undetermined and the result is not finite).
 pub fn steady_state(p: &WheelParams, omega_d: f64) -> Vector3<f64> {
     let i = p.friction * omega_d / p.motor_constant;
     // From di/dt = 0 with ω = ω_d: R i + KΦ ω = K_i e_i (the proportional term vanishes).
