@@ -1,0 +1,22 @@
+//! Errors of the camera estimation pieces.
+
+use thiserror::Error;
+
+/// What can go wrong in the camera pipeline: bad configuration, non-finite input, time that
+/// runs backwards, or a covariance that lost positive definiteness. Filters return these and
+/// leave their state untouched.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CameraError {
+    #[error("invalid configuration: {field} = {value} ({reason})")]
+    InvalidConfig {
+        field: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error("{what} is not finite")]
+    NonFinite { what: &'static str },
+    #[error("time went back: {t_s} s is before the last update at {last_s} s")]
+    TimeWentBack { last_s: f64, t_s: f64 },
+    #[error("innovation covariance is not positive definite")]
+    NotPositiveDefinite,
+}
