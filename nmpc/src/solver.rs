@@ -1,0 +1,168 @@
+//! [`NmpcSolver`]: the public solve entry point, input checks and per-horizon workspaces.
+
+use atoc_control::{DdrModel, DdrState};
+
+use crate::clock::Clock;
+use crate::config::NmpcConfig;
+use crate::cost_function::check_state;
+use crate::ddp::Workspace;
+use crate::discrete::Discretization;
+use crate::error::NmpcError;
+use crate::target::TargetState;
+
+/// Where a solve starts.
+#[derive(Debug, Clone, Copy)]
+pub enum WarmStart<'a> {
+    /// Every input at the upper bound (thesis 8.1).
+    Cold,
+    /// A given sequence of 2N inputs (e.g. [`crate::shift_warm_start`] of the previous
+    /// solution); values outside the bounds are projected onto them.
+    Sequence(&'a [f64]),
+}
+
+/// Why a solve stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ExitReason {
+    /// Projected-gradient residual within tolerance.
+    Converged,
+    /// Iteration budget spent.
+    MaxIterations,
+    /// Time budget spent (per the `Clock` given to `solve`).
+    TimeBudget,
+    /// No step decreased the cost (line search failed at the largest regularisation).
+    NoProgress,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SolveStatus {
+    pub exit: ExitReason,
+    /// Backward/forward pass pairs performed.
+    pub iterations: u32,
+    /// `J(u)` at the returned inputs.
+    pub cost: f64,
+    /// `‖P(u − ∇J(u)) − u‖∞` at the returned inputs.
+    pub projected_gradient_inf: f64,
+    /// Time spent, from the `Clock` (0 with `NoClock`).
+    pub solve_time_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// `[ω_dr(0), ω_dl(0), ω_dr(1), ω_dl(1), …]`, 2N values within the bounds.
+    pub inputs: Vec<f64>,
+    pub status: SolveStatus,
+}
+
+impl Solution {
+    /// The input to apply now, `ω_d*(0)`.
+    pub fn first_input(&self) -> [f64; 2] {
+        [self.inputs[0], self.inputs[1]]
+    }
+}
+
+/// The NMPC solver of 6.3.6. Workspaces are allocated on the first solve at a horizon and
+/// reused by every later solve at that horizon.
+#[derive(Debug)]
+pub struct NmpcSolver {
+    model: DdrModel,
+    config: NmpcConfig,
+    disc: Discretization,
+    workspaces: Vec<Option<Box<Workspace>>>,
+}
+
+impl NmpcSolver {
+    pub fn new(model: DdrModel, config: NmpcConfig) -> Result<Self, NmpcError> {
+        config.validate()?;
+        config.check_model(&model)?;
+        let disc = Discretization::new(&model, config.ts_s);
+        let workspaces = (0..=config.max_horizon).map(|_| None).collect();
+        Ok(Self {
+            model,
+            config,
+            disc,
+            workspaces,
+        })
+    }
+
+    pub fn config(&self) -> &NmpcConfig {
+        &self.config
+    }
+
+    /// Backward and forward passes of the last solve at `horizon` (diagnostics).
+    pub fn last_passes(&self, horizon: usize) -> Option<(u32, u32)> {
+        self.workspaces
+            .get(horizon)?
+            .as_ref()
+            .map(|w| (w.backward_passes, w.forward_passes))
+    }
+
+    pub fn model(&self) -> &DdrModel {
+        &self.model
+    }
+
+    /// Solve 6.3.6 for the measured agent state and target; see the crate docs.
+    pub fn solve(
+        &mut self,
+        state: &DdrState,
+        target: &TargetState,
+        horizon: usize,
+        warm: WarmStart<'_>,
+        clock: &dyn Clock,
+    ) -> Result<Solution, NmpcError> {
+        let mut inputs = vec![0.0; 2 * horizon.min(self.config.max_horizon)];
+        let status = self.solve_into(state, target, horizon, warm, clock, &mut inputs)?;
+        Ok(Solution { inputs, status })
+    }
+
+    /// As [`NmpcSolver::solve`], writing the 2N inputs into `out`: no allocation after the
+    /// first solve at this horizon.
+    pub fn solve_into(
+        &mut self,
+        state: &DdrState,
+        target: &TargetState,
+        horizon: usize,
+        warm: WarmStart<'_>,
+        clock: &dyn Clock,
+        out: &mut [f64],
+    ) -> Result<SolveStatus, NmpcError> {
+        self.config.check_horizon(horizon)?;
+        check_state(state)?;
+        target.check()?;
+        if let WarmStart::Sequence(s) = warm {
+            if s.len() != 2 * horizon {
+                return Err(NmpcError::WarmStartLength {
+                    expected: 2 * horizon,
+                    got: s.len(),
+                });
+            }
+            if !s.iter().all(|v| v.is_finite()) {
+                return Err(NmpcError::NonFinite { what: "warm start" });
+            }
+        }
+        if out.len() != 2 * horizon {
+            return Err(NmpcError::BufferLength {
+                what: "solution output",
+                expected: 2 * horizon,
+                got: out.len(),
+            });
+        }
+        let t0 = clock.now_s();
+        let cfg = self.config;
+        let disc = &self.disc;
+        let ws = self.workspaces[horizon]
+            .get_or_insert_with(|| Box::new(Workspace::new(disc.clone(), &cfg, horizon)));
+        ws.prob.set_instance(state, target);
+        match warm {
+            WarmStart::Cold => ws.u.fill(cfg.omega_max_radps),
+            WarmStart::Sequence(s) => {
+                for (d, v) in ws.u.iter_mut().zip(s) {
+                    *d = v.clamp(cfg.omega_min_radps, cfg.omega_max_radps);
+                }
+            }
+        }
+        let mut status = ws.run(&cfg, clock, t0);
+        out.copy_from_slice(&ws.u);
+        status.solve_time_s = clock.now_s() - t0;
+        Ok(status)
+    }
+}
