@@ -1,25 +1,39 @@
+//! The command line: one `Subcommand` variant per command, each in its own module.
+
 use clap::{Parser, Subcommand};
+
+use crate::{bench_cmd, solve_cmd};
 
 #[derive(Parser, Debug)]
 #[command(name = "atoc", version, about = "Agent-Target Optimized Coordination")]
-struct Cli {
+pub struct Cli {
+    /// Log filter (tracing EnvFilter syntax, e.g. `debug` or `atoc=debug`); overrides
+    /// RUST_LOG. Default: info.
+    #[arg(long, global = true)]
+    pub log: Option<String>,
     #[command(subcommand)]
-    cmd: Cmd,
+    pub cmd: Cmd,
 }
 
 #[derive(Subcommand, Debug)]
-enum Cmd {
+pub enum Cmd {
     /// Print the DDR model's RK4 step bound (6.1.10).
     Model,
+    /// Solve one NMPC instance file and print the solution as JSON.
+    Solve(solve_cmd::SolveArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(bench_cmd::BenchCmd),
 }
 
-pub fn run() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.cmd {
         Cmd::Model => {
             let m = atoc_control::DdrModel::thesis();
             println!("max stable RK4 step: {:.5} s", m.max_stable_step_s());
+            Ok(())
         }
+        Cmd::Solve(args) => solve_cmd::run(&args),
+        Cmd::Bench(cmd) => bench_cmd::run(&cmd),
     }
-    Ok(())
 }
