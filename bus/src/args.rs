@@ -1,0 +1,48 @@
+//! Command-line arguments flattened into every binary, with environment overrides so that
+//! compose files can configure services without rewriting commands.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZenohMode {
+    Peer,
+    Client,
+    Router,
+}
+
+impl ZenohMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
+/// Zenoh settings of a service.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ZenohArgs {
+    /// A zenoh configuration file (JSON5); the options below override it.
+    #[arg(long, env = "ATOC_ZENOH_CONFIG")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Zenoh mode (deployments: clients connected to one router).
+    #[arg(long, env = "ATOC_MODE", value_enum)]
+    pub mode: Option<ZenohMode>,
+    /// Endpoints to connect to, e.g. tcp/127.0.0.1:7447 (comma-separated in the env var).
+    #[arg(long, env = "ATOC_CONNECT", value_delimiter = ',')]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. tcp/0.0.0.0:7447 (comma-separated in the env var).
+    #[arg(long, env = "ATOC_LISTEN", value_delimiter = ',')]
+    pub listen: Vec<String>,
+    /// Enable multicast scouting (off by default: it does not cross hosts or Docker networks).
+    #[arg(long, env = "ATOC_MULTICAST_SCOUTING")]
+    pub multicast_scouting: bool,
+    /// Any other zenoh setting, as KEY=JSON5 (e.g. `transport/unicast/lowlatency=true`).
+    #[arg(long = "zenoh-set", value_name = "KEY=JSON5")]
+    pub set: Vec<String>,
+}

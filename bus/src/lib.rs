@@ -1,0 +1,11 @@
+//! Zenoh glue shared by every atoc service: the command-line arguments every binary
+//! flattens, session configuration, and typed messaging over `atoc-protocol`.
+pub mod args;
+pub mod bus;
+pub mod error;
+pub mod session;
+
+pub use bus::{Bus, BusStats, Inbox, Received};
+pub use args::{ZenohArgs, ZenohMode};
+pub use error::BusError;
+pub use session::open;

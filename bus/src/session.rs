@@ -1,0 +1,84 @@
+//! Building a zenoh configuration from [`ZenohArgs`] and opening a session with a timeout.
+
+use std::time::Duration;
+
+use crate::args::{ZenohArgs, ZenohMode};
+use crate::error::BusError;
+
+/// How long `open` may take before it is reported as a failure.
+pub const OPEN_TIMEOUT: Duration = Duration::from_secs(20);
+
+fn set(cfg: &mut zenoh::Config, key: &str, json5: &str) -> Result<(), BusError> {
+    cfg.insert_json5(key, json5).map_err(|e| BusError::Config {
+        key: key.to_string(),
+        reason: e.to_string(),
+    })
+}
+
+fn json_list(items: &[String]) -> String {
+    let quoted: Vec<String> = items
+        .iter()
+        .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
+        .collect();
+    format!("[{}]", quoted.join(","))
+}
+
+impl ZenohArgs {
+    /// The zenoh configuration these arguments describe. Order: the file, then the named
+    /// options, then each `--zenoh-set`.
+    pub fn to_zenoh_config(&self) -> Result<zenoh::Config, BusError> {
+        let mut cfg = match &self.zenoh_config {
+            Some(path) => zenoh::Config::from_file(path).map_err(|e| BusError::Config {
+                key: path.display().to_string(),
+                reason: e.to_string(),
+            })?,
+            None => zenoh::Config::default(),
+        };
+        let mode = self.mode.unwrap_or(ZenohMode::Peer);
+        set(&mut cfg, "mode", &format!("\"{}\"", mode.as_str()))?;
+        if !self.connect.is_empty() {
+            set(&mut cfg, "connect/endpoints", &json_list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut cfg, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        if mode == ZenohMode::Client {
+            // Retry forever: services may start before their router (compose, systemd).
+            set(&mut cfg, "connect/timeout_ms", "-1")?;
+        }
+        set(
+            &mut cfg,
+            "scouting/multicast/enabled",
+            if self.multicast_scouting { "true" } else { "false" },
+        )?;
+        for kv in &self.set {
+            let (k, v) = kv.split_once('=').ok_or_else(|| BusError::Config {
+                key: kv.clone(),
+                reason: "expected KEY=JSON5".into(),
+            })?;
+            set(&mut cfg, k.trim(), v.trim())?;
+        }
+        Ok(cfg)
+    }
+
+    /// An isolated in-process session: peer mode, no endpoints, no scouting. Every service
+    /// of the embedded run shares one such session, so messages never leave the process.
+    pub fn in_process() -> Self {
+        Self {
+            mode: Some(ZenohMode::Peer),
+            ..Self::default()
+        }
+    }
+}
+
+/// Open a session, failing after [`OPEN_TIMEOUT`].
+pub async fn open(cfg: zenoh::Config) -> Result<zenoh::Session, BusError> {
+    match tokio::time::timeout(OPEN_TIMEOUT, zenoh::open(cfg)).await {
+        Ok(Ok(s)) => Ok(s),
+        Ok(Err(e)) => Err(BusError::Zenoh(e.to_string())),
+        Err(_) => Err(BusError::Timeout {
+            what: "opening the zenoh session",
+            after: OPEN_TIMEOUT,
+        }),
+    }
+}
