@@ -14,6 +14,7 @@ use atoc_protocol::{
 };
 use tokio::sync::mpsc;
 use zenoh::Session;
+use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 
 use crate::error::BusError;
@@ -119,6 +120,8 @@ impl Bus {
         self.session
             .put(key, bytes)
             .encoding(encoding)
+            // Lockstep relies on every tick and truth sample arriving: block, never drop.
+            .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
         self.stats.published.fetch_add(1, Ordering::Relaxed);
@@ -229,12 +232,11 @@ impl Bus {
         let mut ids = Vec::new();
         let collect = async {
             while let Ok(reply) = replies.recv_async().await {
-                if let Ok(sample) = reply.result() {
-                    if let Ok(parsed) = atoc_protocol::parse_key(sample.key_expr().as_str()) {
-                        if let atoc_protocol::KeyKind::Alive { id, .. } = parsed.kind {
-                            ids.push(id);
-                        }
-                    }
+                if let Ok(sample) = reply.result()
+                    && let Ok(parsed) = atoc_protocol::parse_key(sample.key_expr().as_str())
+                    && let atoc_protocol::KeyKind::Alive { id, .. } = parsed.kind
+                {
+                    ids.push(id);
                 }
             }
         };

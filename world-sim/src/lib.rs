@@ -1,6 +1,7 @@
 //! Ground truth for atoc: the quadrotor (3.2.9) under its position and yaw controller (A.2.2)
 //! flying a scenario, the differential-drive robots (5.1.2) with their PI wheel loops and
-//! encoders. This is the pure core: no I/O, no clock, no network; the Zenoh service wraps it.
+//! encoders. Everything but [`service`] is the pure core: no I/O, no clock, no network; the Zenoh
+//! service wraps it.
 //!
 //! - [`trajectory`]: the C³ reference (lines, arcs with fixed v/ω and growing speed,
 //!   figure-eights, rest-to-rest waypoints; septic blends at junctions).
@@ -9,6 +10,7 @@
 //! - [`quad_params`], [`quadrotor`], [`attitude`]: the model, controller and integrator.
 //! - [`robot`], [`encoder`]: the DDRs, their command queues and encoders.
 //! - [`config`], [`world`]: the world configuration and the [`World`] itself.
+//! - [`service`]: the Zenoh service around the world (the `world-sim` binary's library).
 //!
 //! # Use
 //! ```
@@ -38,6 +40,7 @@ pub mod quad_params;
 pub mod quadrotor;
 pub mod robot;
 pub mod scenario;
+pub mod service;
 pub mod smooth;
 pub mod trajectory;
 pub mod world;
@@ -49,5 +52,6 @@ pub use error::{ScenarioError, WorldError};
 pub use quad_params::{PositionYawGains, QuadParams, QuadrotorConfig};
 pub use quadrotor::{ControlOutput, QuadState, Quadrotor};
 pub use scenario::{Scenario, ScenarioSpec};
+pub use service::{ClockMode, ServiceConfig, ServiceError, WorldReport};
 pub use trajectory::{RefSample, Trajectory};
 pub use world::{UavTruth, UgvTruth, World};

@@ -1,0 +1,251 @@
+//! The service configuration (TOML): the world itself under `[world]`, plus how time runs.
+//!
+//! ```toml
+//! clock = "lockstep"           # or "realtime"
+//! truth_rate_hz = 100          # truth between ticks; its period must divide into fine steps
+//! control_period_s = 0.04      # Ts (Table 3.1); a multiple of world.fine_step_ns
+//! lockstep_timeout_s = 2.0     # wall wait for each period's commands, then hold + count
+//! startup_wait_s = 10.0        # wall wait for agents and a compute node before tick 0
+//! # duration_s = 30.0          # default: the scenario's duration
+//! realtime_factor = 1.0        # realtime: simulated seconds per wall second
+//!
+//! [world]                      # crate::config::WorldConfig (world_id, seed, scenario, ...)
+//! world_id = "w0"
+//! scenario = "thesis"          # built-in name or TOML file path
+//! ```
+//! `[world]` is a table rather than flattened fields because serde cannot combine
+//! `flatten` with `deny_unknown_fields`.
+
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use super::error::ServiceError;
+use crate::config::WorldConfig;
+use crate::scenario::Scenario;
+
+/// Who drives simulated time.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// As fast as the machine allows; each period waits for every robot's command.
+    #[default]
+    Lockstep,
+    /// Paced by the wall clock (× `realtime_factor`); nobody waits for anybody.
+    Realtime,
+}
+
+impl ClockMode {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::Realtime => "realtime",
+        }
+    }
+}
+
+impl fmt::Display for ClockMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for ClockMode {
+    type Err = ServiceError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "lockstep" => Ok(ClockMode::Lockstep),
+            "realtime" => Ok(ClockMode::Realtime),
+            _ => Err(ServiceError::invalid(format!(
+                "clock must be \"lockstep\" or \"realtime\", got {s:?}"
+            ))),
+        }
+    }
+}
+
+fn default_truth_rate() -> u32 {
+    100
+}
+/// Ts = 0.04 s (Table 3.1).
+fn default_period() -> f64 {
+    0.04
+}
+fn default_lockstep_timeout() -> f64 {
+    2.0
+}
+fn default_startup_wait() -> f64 {
+    10.0
+}
+fn one() -> f64 {
+    1.0
+}
+
+/// Longest run accepted \[s\] (a year: far from the u64 nanosecond limit of 584 years).
+pub const MAX_DURATION_S: f64 = 365.0 * 86_400.0;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceConfig {
+    #[serde(default)]
+    pub world: WorldConfig,
+    #[serde(default)]
+    pub clock: ClockMode,
+    /// Truth publication rate \[Hz\] (default 100, so a 30 Hz camera finds a sample near
+    /// each frame); must divide 1e9 and its period be a multiple of the fine step.
+    #[serde(default = "default_truth_rate")]
+    pub truth_rate_hz: u32,
+    /// Control period Ts \[s\] (default 0.04, Table 3.1).
+    #[serde(default = "default_period")]
+    pub control_period_s: f64,
+    /// Lockstep: wall time to wait for each period's commands \[s\] (default 2).
+    #[serde(default = "default_lockstep_timeout")]
+    pub lockstep_timeout_s: f64,
+    /// Wall time to wait for every robot's agent and one compute node before tick 0 \[s\]
+    /// (default 10; 0 starts at once).
+    #[serde(default = "default_startup_wait")]
+    pub startup_wait_s: f64,
+    /// Simulated duration \[s\]; default the scenario's (end of the descent).
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Realtime: simulated seconds per wall second (default 1).
+    #[serde(default = "one")]
+    pub realtime_factor: f64,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        Self {
+            world: WorldConfig::default(),
+            clock: ClockMode::default(),
+            truth_rate_hz: default_truth_rate(),
+            control_period_s: default_period(),
+            lockstep_timeout_s: default_lockstep_timeout(),
+            startup_wait_s: default_startup_wait(),
+            duration_s: None,
+            realtime_factor: 1.0,
+        }
+    }
+}
+
+/// The config's times on the world's nanosecond grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Timing {
+    pub period_ns: u64,
+    pub truth_period_ns: u64,
+    pub lockstep_timeout: Duration,
+    pub startup_wait: Duration,
+}
+
+fn seconds_to_ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+impl ServiceConfig {
+    pub fn from_toml_str(text: &str) -> Result<Self, ServiceError> {
+        toml::from_str(text).map_err(|e| ServiceError::ConfigParse(e.to_string()))
+    }
+
+    /// Checks everything but the scenario and returns the times in nanoseconds.
+    pub fn timing(&self) -> Result<Timing, ServiceError> {
+        self.world.validate()?;
+        let fine = self.world.fine_step_ns;
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(ServiceError::invalid(format!(
+                    "{name} must be positive and finite, got {v}"
+                )))
+            }
+        };
+        let ts = positive("control_period_s", self.control_period_s)?;
+        if ts > 10.0 {
+            return Err(ServiceError::invalid(format!(
+                "control_period_s must be at most 10 s, got {ts}"
+            )));
+        }
+        let period_ns = seconds_to_ns(ts);
+        if period_ns == 0 || !period_ns.is_multiple_of(fine) {
+            return Err(ServiceError::invalid(format!(
+                "control_period_s {ts} s = {period_ns} ns is not a multiple of fine_step_ns {fine}"
+            )));
+        }
+        let rate = self.truth_rate_hz;
+        if rate == 0 || !1_000_000_000u64.is_multiple_of(u64::from(rate)) {
+            return Err(ServiceError::invalid(format!(
+                "truth_rate_hz must divide 1e9, got {rate}"
+            )));
+        }
+        let truth_period_ns = 1_000_000_000 / u64::from(rate);
+        if !truth_period_ns.is_multiple_of(fine) {
+            return Err(ServiceError::invalid(format!(
+                "truth period {truth_period_ns} ns is not a multiple of fine_step_ns {fine}"
+            )));
+        }
+        let timeout = positive("lockstep_timeout_s", self.lockstep_timeout_s)?;
+        let wait = self.startup_wait_s;
+        if !(wait.is_finite() && wait >= 0.0) {
+            return Err(ServiceError::invalid(format!(
+                "startup_wait_s must be finite and ≥ 0, got {wait}"
+            )));
+        }
+        positive("realtime_factor", self.realtime_factor)?;
+        if let Some(d) = self.duration_s {
+            positive("duration_s", d)?;
+        }
+        for (what, v) in [
+            ("lockstep_timeout_s", timeout),
+            ("startup_wait_s", wait),
+            ("duration_s", self.duration_s.unwrap_or(0.0)),
+        ] {
+            if v > MAX_DURATION_S {
+                return Err(ServiceError::invalid(format!(
+                    "{what} must be at most {MAX_DURATION_S} s, got {v}"
+                )));
+            }
+        }
+        Ok(Timing {
+            period_ns,
+            truth_period_ns,
+            lockstep_timeout: Duration::from_secs_f64(timeout),
+            startup_wait: Duration::from_secs_f64(wait),
+        })
+    }
+
+    /// Simulated duration \[ns\]: `duration_s`, else the scenario's.
+    pub fn duration_ns(&self, scenario: &Scenario) -> Result<u64, ServiceError> {
+        let d = self.duration_s.unwrap_or_else(|| scenario.duration_s());
+        if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
+            return Err(ServiceError::invalid(format!(
+                "the run must last a positive finite time of at most {MAX_DURATION_S} s, got {d}"
+            )));
+        }
+        Ok(seconds_to_ns(d))
+    }
+}
+
+/// A scenario by built-in name (see [`crate::builtin`]), else by TOML file path (relative
+/// paths from the working directory; the binary resolves them against the config's folder).
+pub fn load_scenario(spec: &str) -> Result<Scenario, ServiceError> {
+    if crate::builtin::toml(spec).is_some() {
+        return Ok(Scenario::builtin(spec)?);
+    }
+    let path = Path::new(spec);
+    if !path.is_file() {
+        return Err(ServiceError::ScenarioSource {
+            spec: spec.to_string(),
+            reason: format!(
+                "neither a built-in scenario ({}) nor a file",
+                crate::builtin::names().join(", ")
+            ),
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| ServiceError::ScenarioSource {
+        spec: spec.to_string(),
+        reason: e.to_string(),
+    })?;
+    Ok(Scenario::from_toml_str(&text)?)
+}

@@ -1,0 +1,107 @@
+//! Before tick 0: wait (bounded) for every robot's agent (`alive/agent/<robot>`) and at least
+//! one compute node (`alive/compute-node/*`), so the first periods are not lost to start-up
+//! order. A liveliness subscriber with history sees the tokens already declared and those
+//! that come later; after the wait the run starts anyway, with a warning naming who is missing.
+
+use std::collections::BTreeSet;
+use std::time::Duration;
+
+use atoc_bus::Bus;
+use atoc_protocol::{Id, KeyKind, Role};
+use tokio::sync::watch;
+use zenoh::sample::SampleKind;
+
+use super::error::ServiceError;
+use super::shutdown_requested;
+
+/// Who was seen alive when the wait ended.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub(crate) struct Peers {
+    pub agents: BTreeSet<Id>,
+    pub nodes: BTreeSet<Id>,
+}
+
+impl Peers {
+    fn missing_agents<'a>(&'a self, robots: &'a [Id]) -> Vec<&'a Id> {
+        robots
+            .iter()
+            .filter(|r| !self.agents.contains(*r))
+            .collect()
+    }
+    fn complete(&self, robots: &[Id]) -> bool {
+        self.missing_agents(robots).is_empty() && !self.nodes.is_empty()
+    }
+}
+
+/// Returns when every robot has an agent and a compute node is up, after `wait`, or on
+/// shutdown.
+pub(crate) async fn wait_for_peers(
+    bus: &Bus,
+    robots: &[Id],
+    wait: Duration,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<Peers, ServiceError> {
+    let mut peers = Peers::default();
+    if wait.is_zero() {
+        return Ok(peers);
+    }
+    let keys = bus.keys().clone();
+    let sub = bus
+        .session()
+        .liveliness()
+        .declare_subscriber(format!("{}/alive/**", keys.prefix()))
+        .history(true)
+        .await
+        .map_err(ServiceError::zenoh)?;
+    let deadline = tokio::time::Instant::now() + wait;
+    while !peers.complete(robots) {
+        let sample = tokio::select! {
+            s = sub.recv_async() => match s {
+                Ok(s) => s,
+                Err(_) => break,
+            },
+            _ = tokio::time::sleep_until(deadline) => break,
+            _ = shutdown_requested(shutdown) => break,
+        };
+        let Ok(KeyKind::Alive { role, id }) = keys.parse(sample.key_expr().as_str()) else {
+            continue;
+        };
+        let set = match role {
+            Role::Agent => &mut peers.agents,
+            Role::ComputeNode => &mut peers.nodes,
+            _ => continue,
+        };
+        match sample.kind() {
+            SampleKind::Put => {
+                tracing::debug!(%role, %id, "alive");
+                set.insert(id);
+            }
+            SampleKind::Delete => {
+                tracing::debug!(%role, %id, "gone");
+                set.remove(&id);
+            }
+        }
+    }
+    if *shutdown.borrow() {
+        tracing::debug!("shutdown while waiting for peers");
+    } else if peers.complete(robots) {
+        tracing::info!(
+            agents = peers.agents.len(),
+            nodes = peers.nodes.len(),
+            "peers alive"
+        );
+    } else {
+        let missing: Vec<&str> = peers
+            .missing_agents(robots)
+            .iter()
+            .map(|i| i.as_str())
+            .collect();
+        tracing::warn!(
+            ?missing,
+            compute_nodes = peers.nodes.len(),
+            waited_s = wait.as_secs_f64(),
+            "starting without every agent and a compute node"
+        );
+    }
+    Ok(peers)
+}

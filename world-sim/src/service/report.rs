@@ -1,0 +1,37 @@
+//! What a run did, returned by [`crate::service::run`].
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::config::ClockMode;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldReport {
+    pub world_id: String,
+    /// The scenario's name.
+    pub scenario: String,
+    pub clock: ClockMode,
+    /// Clock ticks published (k = 0, 1, …, so a full run of K periods has K + 1).
+    pub steps: u64,
+    /// Simulated time of the last tick \[s\].
+    pub sim_time_s: f64,
+    /// Wall time from tick 0 to the end \[s\].
+    pub wall_time_s: f64,
+    /// Wall time spent waiting for agents and compute nodes before tick 0 \[s\].
+    pub startup_wall_s: f64,
+    /// Periods whose command had not arrived when the next tick was due, per robot id.
+    pub missed_deadlines: BTreeMap<String, u64>,
+    pub missed_deadlines_total: u64,
+    /// Commands refused: undecodable, invalid (NaN), unknown robot, robot id not matching
+    /// its key, stamped after the latest tick, or older than the robot's latest command.
+    pub rejected_commands: u64,
+    /// Commands queued in the world at their effective time.
+    pub commands_applied: u64,
+    /// `truth/uav` samples published (one per truth period plus every tick not on it).
+    pub truth_samples: u64,
+    /// `ugv/<robot>/encoders` messages published, all robots.
+    pub encoder_readings: u64,
+    /// True when the run ended on the shutdown signal before the end of the scenario.
+    pub interrupted: bool,
+}

@@ -1,0 +1,310 @@
+//! The period loop (see the module docs of [`crate::service`]).
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use atoc_bus::Bus;
+use atoc_protocol::{ClockTick, Id, Role};
+use tokio::sync::{mpsc, watch};
+use tokio::time::Instant;
+
+use super::commands::{self, CommandGate, Incoming};
+use super::config::{ClockMode, ServiceConfig, Timing, load_scenario};
+use super::error::ServiceError;
+use super::peers;
+use super::publish::Publishers;
+use super::report::WorldReport;
+use super::shutdown_requested;
+use crate::scenario::Scenario;
+use crate::world::World;
+
+/// Run the world named by `cfg.world.scenario` (built-in name or TOML file) until its end or
+/// `true` on `shutdown`.
+pub async fn run(
+    bus: Bus,
+    cfg: ServiceConfig,
+    shutdown: watch::Receiver<bool>,
+) -> Result<WorldReport, ServiceError> {
+    let scenario = load_scenario(&cfg.world.scenario)?;
+    run_with_scenario(bus, cfg, scenario, shutdown).await
+}
+
+/// [`run`] with an already loaded scenario (`cfg.world.scenario` is then ignored).
+pub async fn run_with_scenario(
+    bus: Bus,
+    cfg: ServiceConfig,
+    scenario: Scenario,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<WorldReport, ServiceError> {
+    let timing = cfg.timing()?;
+    let world_id = bus.keys().world().clone();
+    if world_id.as_str() != cfg.world.world_id {
+        return Err(ServiceError::WorldMismatch {
+            bus: world_id.to_string(),
+            config: cfg.world.world_id.clone(),
+        });
+    }
+    let robots = cfg
+        .world
+        .robots
+        .iter()
+        .map(|r| {
+            Id::new(r.id.as_str())
+                .map_err(|e| ServiceError::invalid(format!("robot id {:?}: {e}", r.id)))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let duration_ns = cfg.duration_ns(&scenario)?;
+    let last_step = duration_ns.div_ceil(timing.period_ns);
+    let scenario_name = scenario.name().to_string();
+    let world = World::new(cfg.world.clone(), scenario)?;
+
+    let _token = bus.declare_alive(Role::WorldSim, &world_id).await?;
+    let (_subscriber, inbox) = commands::subscribe(&bus).await?;
+    let publishers = Publishers::declare(&bus, &robots).await?;
+    tracing::info!(
+        world = %world_id,
+        scenario = %scenario_name,
+        clock = %cfg.clock,
+        periods = last_step,
+        period_ns = timing.period_ns,
+        robots = robots.len(),
+        "world-sim ready"
+    );
+
+    let startup = Instant::now();
+    peers::wait_for_peers(&bus, &robots, timing.startup_wait, &mut shutdown).await?;
+    let startup_wall_s = startup.elapsed().as_secs_f64();
+
+    let mut sim = Sim {
+        missed: vec![0; robots.len()],
+        gate: CommandGate::new(bus.keys().clone(), robots),
+        world,
+        publishers,
+        inbox,
+        timing,
+        clock: cfg.clock,
+        realtime_factor: cfg.realtime_factor,
+        start: Instant::now(),
+        rejected: 0,
+        applied: 0,
+        truth_samples: 0,
+        encoder_readings: 0,
+    };
+    let mut steps = 0;
+    let mut interrupted = *shutdown.borrow();
+    if !interrupted {
+        interrupted = sim
+            .run_periods(last_step, &mut steps, &mut shutdown)
+            .await?;
+    }
+    let wall_time_s = sim.start.elapsed().as_secs_f64();
+    let missed_deadlines: BTreeMap<String, u64> = sim
+        .gate
+        .robots()
+        .iter()
+        .zip(&sim.missed)
+        .map(|(r, m)| (r.to_string(), *m))
+        .collect();
+    let report = WorldReport {
+        world_id: world_id.to_string(),
+        scenario: scenario_name,
+        clock: cfg.clock,
+        steps,
+        sim_time_s: sim.world.time_ns() as f64 / 1e9,
+        wall_time_s,
+        startup_wall_s,
+        missed_deadlines_total: sim.missed.iter().sum(),
+        missed_deadlines,
+        rejected_commands: sim.rejected,
+        commands_applied: sim.applied,
+        truth_samples: sim.truth_samples,
+        encoder_readings: sim.encoder_readings,
+        interrupted,
+    };
+    tracing::info!(
+        steps = report.steps,
+        sim_time_s = report.sim_time_s,
+        wall_time_s = report.wall_time_s,
+        missed = report.missed_deadlines_total,
+        rejected = report.rejected_commands,
+        applied = report.commands_applied,
+        interrupted,
+        "world-sim done"
+    );
+    Ok(report)
+}
+
+struct Sim {
+    world: World,
+    gate: CommandGate,
+    publishers: Publishers,
+    inbox: mpsc::UnboundedReceiver<Incoming>,
+    timing: Timing,
+    clock: ClockMode,
+    realtime_factor: f64,
+    /// Wall time of tick 0.
+    start: Instant,
+    missed: Vec<u64>,
+    rejected: u64,
+    applied: u64,
+    truth_samples: u64,
+    encoder_readings: u64,
+}
+
+impl Sim {
+    /// Ticks 0..=last_step; `Ok(true)` when stopped by the shutdown signal.
+    async fn run_periods(
+        &mut self,
+        last_step: u64,
+        steps: &mut u64,
+        shutdown: &mut watch::Receiver<bool>,
+    ) -> Result<bool, ServiceError> {
+        self.start = Instant::now();
+        let (period, truth) = (self.timing.period_ns, self.timing.truth_period_ns);
+        for k in 0..=last_step {
+            let t_k = k * period;
+            if k > 0 {
+                let mut t = ((k - 1) * period / truth + 1) * truth;
+                while t < t_k {
+                    if !self.pace(t, shutdown).await {
+                        return Ok(true);
+                    }
+                    self.advance_to(t)?;
+                    self.publish_truth().await?;
+                    t += truth;
+                }
+                if !self.pace(t_k, shutdown).await {
+                    return Ok(true);
+                }
+                self.advance_to(t_k)?;
+                self.count_missed(k - 1);
+            }
+            self.publish_tick(k).await?;
+            *steps += 1;
+            if self.clock == ClockMode::Lockstep
+                && k < last_step
+                && self.wait_commands(k, shutdown).await
+            {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// Realtime: sleep until the wall time of simulated `t_ns`; `false` on shutdown.
+    async fn pace(&mut self, t_ns: u64, shutdown: &mut watch::Receiver<bool>) -> bool {
+        if self.clock != ClockMode::Realtime {
+            return !*shutdown.borrow();
+        }
+        let at = self.start + Duration::from_secs_f64(t_ns as f64 * 1e-9 / self.realtime_factor);
+        tokio::select! {
+            _ = tokio::time::sleep_until(at) => true,
+            _ = shutdown_requested(shutdown) => false,
+        }
+    }
+
+    /// Apply what arrived, then integrate to `t_ns`.
+    fn advance_to(&mut self, t_ns: u64) -> Result<(), ServiceError> {
+        while let Ok(item) = self.inbox.try_recv() {
+            self.handle(item);
+        }
+        self.world.advance_to(t_ns)?;
+        Ok(())
+    }
+
+    fn handle(&mut self, item: Incoming) {
+        let (key, cmd) = match item {
+            Incoming::Cmd { key, cmd } => (key, cmd),
+            Incoming::Undecodable { key } => {
+                tracing::debug!(key, "undecodable command");
+                self.rejected += 1;
+                return;
+            }
+        };
+        let index = match self.gate.admit(&key, &cmd) {
+            Ok(i) => i,
+            Err(why) => {
+                tracing::warn!(key, stamp_ns = cmd.stamp_ns, reason = %why, "rejected a command");
+                self.rejected += 1;
+                return;
+            }
+        };
+        let omega = [cmd.omega_dr_radps, cmd.omega_dl_radps];
+        match self.world.apply_command_at(index, cmd.apply_at_ns(), omega) {
+            Ok(()) => {
+                tracing::trace!(
+                    key,
+                    stamp_ns = cmd.stamp_ns,
+                    at_ns = cmd.apply_at_ns(),
+                    "command"
+                );
+                self.applied += 1;
+            }
+            Err(e) => {
+                tracing::warn!(key, error = %e, "the world refused a command");
+                self.rejected += 1;
+            }
+        }
+    }
+
+    /// Period `k` is over: robots without its command missed it.
+    fn count_missed(&mut self, k: u64) {
+        let missing: Vec<usize> = self.gate.unanswered().collect();
+        for i in missing {
+            self.missed[i] += 1;
+            let robot = &self.gate.robots()[i];
+            match self.clock {
+                ClockMode::Lockstep => tracing::warn!(%robot, step = k, "missed deadline"),
+                ClockMode::Realtime => tracing::debug!(%robot, step = k, "missed deadline"),
+            }
+        }
+    }
+
+    async fn publish_truth(&mut self) -> Result<(), ServiceError> {
+        self.publishers
+            .truth(&self.world.uav(), &self.world.ugvs())
+            .await?;
+        self.truth_samples += 1;
+        Ok(())
+    }
+
+    async fn publish_tick(&mut self, k: u64) -> Result<(), ServiceError> {
+        let t_k = self.world.time_ns();
+        debug_assert_eq!(t_k, k * self.timing.period_ns);
+        self.publish_truth().await?;
+        for r in self.world.take_encoder_readings() {
+            self.publishers.encoder(&r).await?;
+            self.encoder_readings += 1;
+        }
+        self.gate.open_period(t_k);
+        self.publishers
+            .clock(ClockTick {
+                stamp_ns: t_k,
+                step: k,
+                period_ns: self.timing.period_ns,
+            })
+            .await?;
+        tracing::trace!(step = k, t_ns = t_k, "tick");
+        Ok(())
+    }
+
+    /// Lockstep: until every robot's command for tick `k` is in, or the timeout; `true` on
+    /// shutdown.
+    async fn wait_commands(&mut self, k: u64, shutdown: &mut watch::Receiver<bool>) -> bool {
+        let deadline = Instant::now() + self.timing.lockstep_timeout;
+        while !self.gate.all_answered() {
+            tokio::select! {
+                item = self.inbox.recv() => match item {
+                    Some(item) => self.handle(item),
+                    None => break,
+                },
+                _ = tokio::time::sleep_until(deadline) => {
+                    tracing::debug!(step = k, "lockstep timeout");
+                    break;
+                }
+                _ = shutdown_requested(shutdown) => return true,
+            }
+        }
+        false
+    }
+}
