@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench_cmd, router_cmd, solve_cmd};
+use crate::{bench_cmd, router_cmd, run, solve_cmd};
 
 #[derive(Parser, Debug)]
 #[command(name = "atoc", version, about = "Agent-Target Optimized Coordination")]
@@ -24,6 +24,8 @@ pub enum Cmd {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(bench_cmd::BenchCmd),
+    /// The whole chase in one process (embedded Zenoh, lockstep) and its summary.
+    Run(run::RunArgs),
     /// A Zenoh router for deployments across processes and hosts.
     Router(router_cmd::RouterArgs),
 }
@@ -38,5 +40,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Solve(args) => solve_cmd::run(&args),
         Cmd::Bench(cmd) => bench_cmd::run(&cmd),
         Cmd::Router(args) => router_cmd::run(args),
+        Cmd::Run(args) => run::run(args),
     }
 }

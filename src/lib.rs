@@ -6,4 +6,5 @@ pub mod cli;
 pub mod clock;
 pub mod instance;
 pub mod router_cmd;
+pub mod run;
 pub mod solve_cmd;

@@ -66,6 +66,8 @@ impl ZenohArgs {
     pub fn in_process() -> Self {
         Self {
             mode: Some(ZenohMode::Peer),
+            // A peer listens on an ephemeral TCP port by default; nothing must leave the process.
+            set: vec!["listen/endpoints=[]".to_string()],
             ..Self::default()
         }
     }

@@ -192,6 +192,20 @@ impl CameraEstimator {
         Ok(out)
     }
 
+    /// Releases, without taking a frame, the estimates whose measurements are available at
+    /// `t_ns` (oldest first, as [`Self::observe`] does): for a reader between frames, e.g. on
+    /// a clock tick, when the detector has latency. Additive: `observe` is unchanged.
+    pub fn release(&mut self, t_ns: u64) -> Vec<CameraOutput> {
+        let mut out = Vec::new();
+        for d in self.detector.release(t_ns) {
+            if let Some(o) = self.fuse(d) {
+                out.push(o);
+            }
+        }
+        self.stats.outputs += out.len() as u64;
+        out
+    }
+
     fn count(&mut self, outcome: DetectOutcome) {
         let c = match outcome {
             DetectOutcome::Queued => &mut self.stats.detections,

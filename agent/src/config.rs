@@ -1,0 +1,292 @@
+//! [`AgentConfig`]: the agent's TOML (serde, unknown fields refused, documented defaults).
+
+use atoc_control::{DdrParams, ObserverConfig};
+use atoc_nmpc::NmpcConfig;
+use atoc_protocol::Id;
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// Where the policy plans the NMPC solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlacementMode {
+    /// Onboard only.
+    Local,
+    /// On a compute node only: when the node fails (no node, timeout, `Busy`, `Rejected`, a
+    /// late or malformed reply) the agent does not solve onboard; it applies the next element
+    /// of its last sequence (a processor too small to solve at all).
+    Remote,
+    /// On a compute node; when it fails, solve onboard.
+    RemoteWithFallback,
+}
+
+impl PlacementMode {
+    pub fn is_remote(self) -> bool {
+        !matches!(self, PlacementMode::Local)
+    }
+
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            PlacementMode::Local => "local",
+            PlacementMode::Remote => "remote",
+            PlacementMode::RemoteWithFallback => "remote_with_fallback",
+        }
+    }
+}
+
+impl std::str::FromStr for PlacementMode {
+    type Err = ConfigError;
+    /// `local`, `remote`, `remote_with_fallback` (or `remote-with-fallback`).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "local" => Ok(PlacementMode::Local),
+            "remote" => Ok(PlacementMode::Remote),
+            "remote_with_fallback" | "remote-with-fallback" => {
+                Ok(PlacementMode::RemoteWithFallback)
+            }
+            _ => Err(ConfigError::Invalid {
+                field: "policy.placement",
+                reason: format!("{s:?} is not local, remote or remote_with_fallback"),
+            }),
+        }
+    }
+}
+
+/// How compute time enters simulated time (runtime.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimingMode {
+    /// Measured wall time: local solve × `cpu_factor`; remote = the node's solve time plus
+    /// the measured transport. Realistic, not reproducible.
+    Measured,
+    /// A deterministic function of (N, iterations) ([`ModeledTiming`]): the same seed gives
+    /// the same lockstep run, bit for bit.
+    Modeled,
+}
+
+/// Which clock drives the run (runtime.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockMode {
+    /// On tick k, wait (up to `camera_wait_s`) for the camera estimates stamped t_k.
+    Lockstep,
+    /// Use the latest estimates; when ticks queue up, serve only the newest.
+    Realtime,
+}
+
+/// The fixed policy used until the GP allocator lands.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicyConfig {
+    /// Horizon N (default 30, one of the thesis set 7.1.1).
+    pub horizon: usize,
+    pub placement: PlacementMode,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 30,
+            placement: PlacementMode::Local,
+        }
+    }
+}
+
+/// Deterministic compute-time model: `t = c0 + c_stage·N + c_iter·N·iterations` for one
+/// solve (× `cpu_factor` onboard), plus `transport_s` for a remote round trip.
+///
+/// Defaults fitted by hand to the release `atoc-nmpc` `timing` example on this machine (two
+/// shared cores): warm closed-loop solves take ≈0.7 µs per stage and iteration (N = 30, 2
+/// iterations: 44 µs; N = 100: 148 µs), cold chases ≈1–2 µs (N = 60, 19 iterations:
+/// 1.2 ms); a rollout and setup cost ≈0.3 µs per stage. The transport is DESIGN.md's
+/// loopback `get` through a router (130–170 µs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModeledTiming {
+    /// Fixed cost of a solve \[s\].
+    pub c0_s: f64,
+    /// Cost per stage (setup, rollout) \[s\].
+    pub per_stage_s: f64,
+    /// Cost per stage and iteration \[s\].
+    pub per_stage_iteration_s: f64,
+    /// Request/reply transport on top of the node's solve \[s\].
+    pub transport_s: f64,
+    /// Iterations assumed before any solve was seen (the delay estimate's prior).
+    pub nominal_iterations: u32,
+    /// Wall-clock limit on a remote request in this mode \[s\] (the modeled time is held to
+    /// `remote_deadline_s`; the wall limit only catches a node that never answers, so runs
+    /// stay reproducible while nodes answer within it).
+    pub wall_timeout_s: f64,
+}
+
+impl Default for ModeledTiming {
+    fn default() -> Self {
+        Self {
+            c0_s: 5e-6,
+            per_stage_s: 0.3e-6,
+            per_stage_iteration_s: 1.0e-6,
+            transport_s: 150e-6,
+            nominal_iterations: 5,
+            wall_timeout_s: 1.0,
+        }
+    }
+}
+
+impl ModeledTiming {
+    /// One solve's compute time on the reference machine \[s\].
+    pub fn solve_s(&self, horizon: usize, iterations: u32) -> f64 {
+        let n = horizon as f64;
+        self.c0_s + self.per_stage_s * n + self.per_stage_iteration_s * n * f64::from(iterations)
+    }
+}
+
+/// Everything one agent needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// This robot's id (the `<robot>` of its keys).
+    pub robot: String,
+    /// Camera whose estimates are used, or `"*"` for any.
+    pub camera: String,
+    /// Control period T_s \[s\] (Table 8.5: 0.04); must equal `nmpc.ts_s`.
+    pub ts_s: f64,
+    pub clock: ClockMode,
+    pub policy: PolicyConfig,
+    /// How long a remote solve may take, request to reply \[s\] (default 0.02: half a period,
+    /// leaving room for an onboard fallback).
+    pub remote_deadline_s: f64,
+    /// Onboard solve time = measured × `cpu_factor` (default 1.0: this machine stands for the
+    /// robot's processor; issue 5 calibrates the factor for a small onboard CPU).
+    pub cpu_factor: f64,
+    pub timing: TimingMode,
+    pub modeled: ModeledTiming,
+    /// Lockstep: longest wall wait on a tick for the camera estimates stamped t_k \[s\].
+    pub camera_wait_s: f64,
+    /// Period of the live compute-node refresh (liveliness query) \[s\] (wall).
+    pub node_refresh_s: f64,
+    /// Weight of the newest sample in the running delay estimates, in (0, 1].
+    pub delay_smoothing: f64,
+    pub nmpc: NmpcConfig,
+    /// Nominal robot model used for prediction, the observer and the NMPC (Table 3.2).
+    pub ddr: DdrParams,
+    pub observer: ObserverConfig,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            robot: "r1".into(),
+            camera: "*".into(),
+            ts_s: 0.04,
+            clock: ClockMode::Lockstep,
+            policy: PolicyConfig::default(),
+            remote_deadline_s: 0.02,
+            cpu_factor: 1.0,
+            timing: TimingMode::Measured,
+            modeled: ModeledTiming::default(),
+            camera_wait_s: 0.5,
+            node_refresh_s: 1.0,
+            delay_smoothing: 0.2,
+            nmpc: NmpcConfig::default(),
+            ddr: DdrParams::thesis(),
+            observer: ObserverConfig::default(),
+        }
+    }
+}
+
+fn positive(name: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            field: name,
+            reason: format!("{v} must be positive and finite"),
+        })
+    }
+}
+
+impl AgentConfig {
+    /// Parses and validates a TOML document.
+    pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(s).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn robot_id(&self) -> Result<Id, ConfigError> {
+        Id::new(self.robot.as_str()).map_err(|e| ConfigError::Invalid {
+            field: "robot",
+            reason: e.to_string(),
+        })
+    }
+
+    /// `None` for `"*"` (any camera).
+    pub fn camera_id(&self) -> Result<Option<Id>, ConfigError> {
+        if self.camera == "*" {
+            return Ok(None);
+        }
+        Id::new(self.camera.as_str())
+            .map(Some)
+            .map_err(|e| ConfigError::Invalid {
+                field: "camera",
+                reason: e.to_string(),
+            })
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.robot_id()?;
+        self.camera_id()?;
+        positive("ts_s", self.ts_s)?;
+        if (self.ts_s - self.nmpc.ts_s).abs() > 1e-12 * self.ts_s {
+            return Err(ConfigError::Invalid {
+                field: "nmpc.ts_s",
+                reason: format!(
+                    "{} differs from ts_s = {} (the NMPC stage is one control period)",
+                    self.nmpc.ts_s, self.ts_s
+                ),
+            });
+        }
+        positive("remote_deadline_s", self.remote_deadline_s)?;
+        positive("cpu_factor", self.cpu_factor)?;
+        positive("camera_wait_s", self.camera_wait_s)?;
+        positive("node_refresh_s", self.node_refresh_s)?;
+        if !(self.delay_smoothing > 0.0 && self.delay_smoothing <= 1.0) {
+            return Err(ConfigError::Invalid {
+                field: "delay_smoothing",
+                reason: format!("{} must be in (0, 1]", self.delay_smoothing),
+            });
+        }
+        let m = &self.modeled;
+        for (field, v) in [
+            ("modeled.c0_s", m.c0_s),
+            ("modeled.per_stage_s", m.per_stage_s),
+            ("modeled.per_stage_iteration_s", m.per_stage_iteration_s),
+            ("modeled.transport_s", m.transport_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::Invalid {
+                    field,
+                    reason: format!("{v} must be finite and non-negative"),
+                });
+            }
+        }
+        positive("modeled.wall_timeout_s", m.wall_timeout_s)?;
+        let n = self.policy.horizon;
+        if n == 0 || n > self.nmpc.max_horizon || n > usize::from(u16::MAX) {
+            return Err(ConfigError::Invalid {
+                field: "policy.horizon",
+                reason: format!("{n} is outside 1..={}", self.nmpc.max_horizon),
+            });
+        }
+        self.nmpc.validate().map_err(ConfigError::Nmpc)?;
+        if !self.ddr.is_valid() {
+            return Err(ConfigError::Invalid {
+                field: "ddr",
+                reason: "wheel or geometry parameters not finite or not positive".into(),
+            });
+        }
+        self.observer.validate().map_err(ConfigError::Observer)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,206 @@
+//! Delay compensation and compute-time accounting.
+//!
+//! A command computed at tick t_k takes effect at `t_k + d`, d = compute + transport time.
+//! Solving from ξ̃(t_k) would optimise a start the robot has already left; the agent solves
+//! instead from the state predicted at `t_k + d̂`, d̂ a running estimate of d:
+//!
+//! ```text
+//! ξ̂(t_k + d̂) = ξ̃(t_k) integrated by the nominal DdrModel (5.1.2) under the set-points in
+//!              force over [t_k, t_k + d̂] (the previous command, [`CommandSchedule`])
+//! ξ̂_t(t_k + d̂) = the unicycle (3.1.1) at constant (ṽ_t, ω̃_t) from the camera stamp, in closed
+//!              form ([`atoc_control::unicycle::exact_motion`])
+//! ```
+//!
+//! d̂ is an exponentially weighted mean of the delays seen for the same placement (onboard or
+//! remote) and horizon, `d̂ ← (1 − α) d̂ + α d`, α = `delay_smoothing`; before the first
+//! sample it is the [`crate::ModeledTiming`] prediction at `nominal_iterations`. It is capped
+//! below T_s: a command that would apply after the next tick is not applied at all.
+
+use std::collections::HashMap;
+
+use atoc_control::{DdrModel, DdrState, ModelError, WheelInput, unicycle};
+use atoc_nmpc::TargetState;
+use nalgebra::Vector3;
+
+use crate::config::{AgentConfig, ModeledTiming, TimingMode};
+use crate::estimate::CommandSchedule;
+
+/// Where a solve ran, for the delay estimates and the statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Site {
+    Onboard,
+    Remote,
+}
+
+/// Running delay estimates per (site, horizon).
+#[derive(Debug, Clone)]
+pub struct DelayEstimator {
+    alpha: f64,
+    cpu_factor: f64,
+    modeled: ModeledTiming,
+    ts_s: f64,
+    means: HashMap<(Site, usize), f64>,
+}
+
+impl DelayEstimator {
+    pub fn new(cfg: &AgentConfig) -> Self {
+        Self {
+            alpha: cfg.delay_smoothing,
+            cpu_factor: cfg.cpu_factor,
+            modeled: cfg.modeled,
+            ts_s: cfg.ts_s,
+            means: HashMap::new(),
+        }
+    }
+
+    /// The prior before any sample: the modeled time at the nominal iteration count.
+    pub fn prior_s(&self, site: Site, horizon: usize) -> f64 {
+        let solve = self
+            .modeled
+            .solve_s(horizon, self.modeled.nominal_iterations);
+        match site {
+            Site::Onboard => self.cpu_factor * solve,
+            Site::Remote => solve + self.modeled.transport_s,
+        }
+    }
+
+    /// d̂ for a solve at `site` with `horizon`, in `[0, T_s)`.
+    pub fn expected_s(&self, site: Site, horizon: usize) -> f64 {
+        let d = self
+            .means
+            .get(&(site, horizon))
+            .copied()
+            .unwrap_or_else(|| self.prior_s(site, horizon));
+        d.clamp(0.0, self.ts_s * (1.0 - 1e-9))
+    }
+
+    /// Folds in one observed delay.
+    pub fn record(&mut self, site: Site, horizon: usize, delay_s: f64) {
+        if !(delay_s.is_finite() && delay_s >= 0.0) {
+            return;
+        }
+        let a = self.alpha;
+        self.means
+            .entry((site, horizon))
+            .and_modify(|m| *m = (1.0 - a) * *m + a * delay_s)
+            .or_insert(delay_s);
+    }
+}
+
+/// Compute time of one solve, per the configured [`TimingMode`].
+#[derive(Debug, Clone, Copy)]
+pub struct TimingModel {
+    pub mode: TimingMode,
+    pub cpu_factor: f64,
+    pub modeled: ModeledTiming,
+}
+
+impl TimingModel {
+    pub fn new(cfg: &AgentConfig) -> Self {
+        Self {
+            mode: cfg.timing,
+            cpu_factor: cfg.cpu_factor,
+            modeled: cfg.modeled,
+        }
+    }
+
+    /// Onboard: measured × cpu_factor, or the modeled time × cpu_factor.
+    pub fn onboard_s(&self, measured_s: f64, horizon: usize, iterations: u32) -> f64 {
+        let base = match self.mode {
+            TimingMode::Measured => measured_s.max(0.0),
+            TimingMode::Modeled => self.modeled.solve_s(horizon, iterations),
+        };
+        self.cpu_factor * base
+    }
+
+    /// Node solve time: as the node reports it, or modeled.
+    pub fn node_solve_s(&self, reported_s: f64, horizon: usize, iterations: u32) -> f64 {
+        match self.mode {
+            TimingMode::Measured => reported_s.max(0.0),
+            TimingMode::Modeled => self.modeled.solve_s(horizon, iterations),
+        }
+    }
+
+    /// Request to usable reply: the node's solve plus the transport (measured: the round
+    /// trip's excess over the reported solve; modeled: `transport_s`).
+    pub fn remote_s(
+        &self,
+        round_trip_s: f64,
+        reported_s: f64,
+        horizon: usize,
+        iterations: u32,
+    ) -> f64 {
+        match self.mode {
+            TimingMode::Measured => round_trip_s.max(reported_s).max(0.0),
+            TimingMode::Modeled => {
+                self.modeled.solve_s(horizon, iterations) + self.modeled.transport_s
+            }
+        }
+    }
+
+    /// Time lost on a remote attempt that gave nothing usable (before an onboard fallback):
+    /// measured, the wall time waited; modeled, the deadline for a missing reply and one
+    /// transport for an answer.
+    pub fn lost_s(&self, waited_s: f64, answered: bool, deadline_s: f64) -> f64 {
+        match self.mode {
+            TimingMode::Measured => waited_s.max(0.0),
+            TimingMode::Modeled if answered => self.modeled.transport_s,
+            TimingMode::Modeled => deadline_s,
+        }
+    }
+}
+
+/// Rounds seconds to nanoseconds (non-negative).
+pub fn s_to_ns(s: f64) -> u64 {
+    if s.is_finite() && s > 0.0 {
+        (s * 1e9).round() as u64
+    } else {
+        0
+    }
+}
+
+/// Longest RK4 substep of the delay prediction \[s\]. A single step of a whole delay (up to
+/// T_s) would carry RK4's error on the fast wheel modes (|hλ| up to 2: percent-level); 1 ms
+/// substeps (|hλ| ≤ 0.054) make it negligible for a few dozen derivative evaluations.
+pub const PREDICTION_SUBSTEP_S: f64 = 1e-3;
+
+/// ξ̂(t0 + dt): the nominal model from `x` at `t0_ns` under the set-points `schedule` has in
+/// force, switching at their effective times (RK4 in substeps of at most
+/// [`PREDICTION_SUBSTEP_S`]).
+pub fn predict_agent(
+    model: &DdrModel,
+    schedule: &CommandSchedule,
+    x: &DdrState,
+    t0_ns: u64,
+    dt_s: f64,
+) -> Result<DdrState, ModelError> {
+    let dt_ns = s_to_ns(dt_s);
+    let mut xk = *x;
+    let mut result = Ok(());
+    schedule.for_each_piece(t0_ns, t0_ns + dt_ns, |a, b, u| {
+        if result.is_err() {
+            return;
+        }
+        let dt = (b - a) as f64 * 1e-9;
+        match model.step_within(&xk, &WheelInput::from(u), dt, PREDICTION_SUBSTEP_S) {
+            Ok(next) => xk = next,
+            Err(e) => result = Err(e),
+        }
+    });
+    result.map(|()| xk)
+}
+
+/// ξ̂_t after `dt_s` at constant `(v_t, ω_t)` (3.1.1, closed form); `dt_s ≤ 0` returns it as is.
+pub fn predict_target(target: &TargetState, dt_s: f64) -> TargetState {
+    if dt_s.is_nan() || dt_s <= 0.0 {
+        return *target;
+    }
+    let p = Vector3::new(target.x_m, target.y_m, target.theta_rad);
+    let q = unicycle::exact_motion(&p, target.v_mps, target.omega_radps, dt_s);
+    TargetState {
+        x_m: q[0],
+        y_m: q[1],
+        theta_rad: q[2],
+        ..*target
+    }
+}

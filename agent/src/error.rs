@@ -1,0 +1,68 @@
+//! Typed errors: configuration, bad input at the entry (counted, the agent keeps going) and
+//! fatal service errors.
+
+use atoc_control::ObserverError;
+use atoc_nmpc::NmpcError;
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    #[error("agent config: {0}")]
+    Toml(String),
+    #[error("agent config field {field}: {reason}")]
+    Invalid { field: &'static str, reason: String },
+    #[error("agent config nmpc: {0}")]
+    Nmpc(NmpcError),
+    #[error("agent config observer: {0}")]
+    Observer(ObserverError),
+}
+
+/// One message refused at the agent's entry. The estimate it would have changed is left as
+/// it was.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum InputError {
+    #[error("{what} is not finite")]
+    NonFinite { what: &'static str },
+    #[error("{what} for robot {got:?}, this agent is {expected:?}")]
+    WrongRobot {
+        what: &'static str,
+        expected: String,
+        got: String,
+    },
+    #[error("{what} stamped {stamp_ns} ns is not after the last one ({last_ns} ns)")]
+    OutOfOrder {
+        what: &'static str,
+        stamp_ns: u64,
+        last_ns: u64,
+    },
+    #[error("encoder gap of {gap_s} s: the observer restarted its angle reference")]
+    EncoderGap { gap_s: f64 },
+    #[error("wheel observer: {0}")]
+    Observer(ObserverError),
+}
+
+/// Why a solve reply could not be used.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ReplyError {
+    #[error("reply to request {got}, expected {expected}")]
+    WrongRequest { expected: u64, got: u64 },
+    #[error("reply carries {got} inputs, expected 2N = {expected}")]
+    WrongLength { expected: usize, got: usize },
+    #[error("reply carries a non-finite {what}")]
+    NonFinite { what: &'static str },
+}
+
+/// Fatal errors of [`crate::run`].
+#[derive(Debug, Error)]
+pub enum AgentError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("bus: {0}")]
+    Bus(#[from] atoc_bus::BusError),
+    #[error("nmpc setup: {0}")]
+    Nmpc(NmpcError),
+    #[error("observer setup: {0}")]
+    Observer(ObserverError),
+    #[error("model setup: {0}")]
+    Model(atoc_control::ModelError),
+}

@@ -1,0 +1,318 @@
+//! The state estimate of 5.1.4: ξ̃ = [x̃, ỹ, θ̃ (camera), ĩ_r, ω̃_r, ẽ_r, ĩ_l, ω̃_l, ẽ_l
+//! (wheel observer)] and ξ̃_t = [x̃_t, ỹ_t, θ̃_t, ṽ_t, ω̃_t] (camera).
+//!
+//! The wheel observer (A.1.15, [`atoc_control::WheelObserver`]) runs on the encoder angles.
+//! Its input over an interval must be the set-point the wheels really had, which changes
+//! mid-interval when a command takes effect at `t_k + delay`. [`CommandSchedule`] records
+//! every command at its effective time, and [`Estimator::apply_encoders`] splits each
+//! encoder interval `[t₀, t₁]` at those times, with the angle at a split point
+//! `ϑ(τ) = ϑ₀ + (ϑ₁ − ϑ₀)(τ − t₀)/(t₁ − t₀)`. That is the observer's own first-order hold,
+//! so the split changes nothing but the input; and the integral error it carries,
+//! `e_i ← e_i + Σ ω_d Δτ − Δϑ`, telescopes to the exact `∫ω_d dt − (ϑ₁ − ϑ₀)`.
+//!
+//! The first reading is the observer's reference: the robot is taken at rest with zero
+//! integral errors (world-sim starts it so). An agent started on a moving robot converges in
+//! ω and i within the observer's time constants, but keeps the integrators' offset.
+
+use std::collections::VecDeque;
+
+use atoc_control::{DdrParams, DdrState, ObserverConfig, WheelInput, WheelObserver, WheelStates};
+use atoc_nmpc::TargetState;
+use nalgebra::Vector2;
+
+use crate::error::InputError;
+
+/// Encoder readings waiting for the tick they belong to; the oldest is dropped beyond this.
+pub const MAX_PENDING_ENCODERS: usize = 100_000;
+
+/// Longest encoder interval integrated \[s\]; past it the observer restarts its angle
+/// reference (the robot's motion in between is unknown).
+pub const MAX_ENCODER_GAP_S: f64 = 10.0;
+
+/// Wheel set-points `[ω_dr, ω_dl]` in force over time, as this agent commanded them.
+#[derive(Debug, Clone)]
+pub struct CommandSchedule {
+    /// `(effective_ns, ω_d)`, sorted by time; the first entry is in force from its time on.
+    entries: VecDeque<(u64, [f64; 2])>,
+}
+
+impl Default for CommandSchedule {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CommandSchedule {
+    /// Zero set-points from t = 0 (the robot starts still).
+    pub fn new() -> Self {
+        Self {
+            entries: VecDeque::from([(0, [0.0, 0.0])]),
+        }
+    }
+
+    /// Records `omega_d` in force from `effective_ns`; among equal times the later call wins
+    /// (as world-sim applies them).
+    pub fn push(&mut self, effective_ns: u64, omega_d: [f64; 2]) {
+        let at = self.entries.partition_point(|(t, _)| *t <= effective_ns);
+        self.entries.insert(at, (effective_ns, omega_d));
+    }
+
+    /// The set-point in force at `t_ns`.
+    pub fn at(&self, t_ns: u64) -> [f64; 2] {
+        let i = self.entries.partition_point(|(t, _)| *t <= t_ns);
+        if i == 0 {
+            [0.0, 0.0]
+        } else {
+            self.entries[i - 1].1
+        }
+    }
+
+    /// Calls `f(a, b, ω_d)` for each constant piece of `[t0_ns, t1_ns]`, in time order.
+    pub fn for_each_piece(&self, t0_ns: u64, t1_ns: u64, mut f: impl FnMut(u64, u64, [f64; 2])) {
+        let mut a = t0_ns;
+        let mut u = self.at(t0_ns);
+        for &(t, next) in &self.entries {
+            if t <= t0_ns {
+                continue;
+            }
+            if t >= t1_ns {
+                break;
+            }
+            f(a, t, u);
+            a = t;
+            u = next;
+        }
+        if t1_ns > a {
+            f(a, t1_ns, u);
+        }
+    }
+
+    /// Forgets entries superseded before `t_ns` (keeps the one in force then).
+    pub fn prune_before(&mut self, t_ns: u64) {
+        while self.entries.len() > 1 && self.entries[1].0 <= t_ns {
+            self.entries.pop_front();
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
+/// Camera pose of the agent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseEstimate {
+    pub stamp_ns: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+}
+
+/// Camera estimate of the target (quadrotor projection).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetEstimate {
+    pub stamp_ns: u64,
+    pub target: TargetState,
+    /// False when the camera held it from its last good image.
+    pub valid: bool,
+}
+
+/// One encoder reading: cumulative wheel angles `[ϑ_r, ϑ_l]` \[rad\] at `stamp_ns`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Encoders {
+    pub stamp_ns: u64,
+    pub angles_rad: [f64; 2],
+}
+
+/// ξ̃ and ξ̃_t from the camera estimates, the encoders and the commands sent.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    observer: WheelObserver,
+    schedule: CommandSchedule,
+    /// Last reading the observer has consumed.
+    last_encoders: Option<Encoders>,
+    pending: VecDeque<Encoders>,
+    dropped_encoders: u64,
+    pose: Option<PoseEstimate>,
+    target: Option<TargetEstimate>,
+}
+
+fn finite(what: &'static str, vals: &[f64]) -> Result<(), InputError> {
+    if vals.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(InputError::NonFinite { what })
+    }
+}
+
+impl Estimator {
+    pub fn new(
+        ddr: &DdrParams,
+        observer: &ObserverConfig,
+    ) -> Result<Self, atoc_control::ObserverError> {
+        Ok(Self {
+            observer: WheelObserver::new(ddr, observer)?,
+            schedule: CommandSchedule::new(),
+            last_encoders: None,
+            pending: VecDeque::new(),
+            dropped_encoders: 0,
+            pose: None,
+            target: None,
+        })
+    }
+
+    pub fn schedule(&self) -> &CommandSchedule {
+        &self.schedule
+    }
+
+    /// Records a command sent, in force from `effective_ns`.
+    pub fn record_command(&mut self, effective_ns: u64, omega_d: [f64; 2]) {
+        self.schedule.push(effective_ns, omega_d);
+    }
+
+    /// Queues a reading (checked now, applied by [`Self::apply_encoders`]).
+    pub fn push_encoders(&mut self, e: Encoders) -> Result<(), InputError> {
+        finite("encoder angle", &e.angles_rad)?;
+        if self.pending.len() >= MAX_PENDING_ENCODERS {
+            self.pending.pop_front();
+            self.dropped_encoders += 1;
+        }
+        self.pending.push_back(e);
+        Ok(())
+    }
+
+    /// Readings dropped from a full queue.
+    pub fn dropped_encoders(&self) -> u64 {
+        self.dropped_encoders
+    }
+
+    /// Feeds the observer every queued reading stamped at or before `upto_ns`, in order.
+    /// Readings not after the last one consumed are refused (one error each, the rest go on).
+    pub fn apply_encoders(&mut self, upto_ns: u64) -> Vec<InputError> {
+        let mut errors = Vec::new();
+        while self.pending.front().is_some_and(|e| e.stamp_ns <= upto_ns) {
+            let e = self.pending.pop_front().expect("front checked");
+            if let Err(err) = self.observe(e) {
+                errors.push(err);
+            }
+        }
+        errors
+    }
+
+    fn observe(&mut self, e: Encoders) -> Result<(), InputError> {
+        let y1 = Vector2::from(e.angles_rad);
+        let Some(last) = self.last_encoders else {
+            self.observer.reset(&WheelStates::zeros(), &y1);
+            self.last_encoders = Some(e);
+            return Ok(());
+        };
+        if e.stamp_ns <= last.stamp_ns {
+            return Err(InputError::OutOfOrder {
+                what: "encoder reading",
+                stamp_ns: e.stamp_ns,
+                last_ns: last.stamp_ns,
+            });
+        }
+        let (t0, t1) = (last.stamp_ns, e.stamp_ns);
+        let span_s = (t1 - t0) as f64 * 1e-9;
+        if span_s > MAX_ENCODER_GAP_S {
+            // Lost track: keep the wheel estimate, restart the angle reference here.
+            let w = self.observer.wheel_states();
+            self.observer.reset(&w, &y1);
+            self.last_encoders = Some(e);
+            self.schedule.prune_before(t1);
+            return Err(InputError::EncoderGap { gap_s: span_s });
+        }
+        let y0 = Vector2::from(last.angles_rad);
+        let span = (t1 - t0) as f64;
+        let observer = &mut self.observer;
+        let mut err = None;
+        self.schedule.for_each_piece(t0, t1, |a, b, u| {
+            if err.is_some() {
+                return;
+            }
+            let y = if b == t1 {
+                y1
+            } else {
+                y0 + (y1 - y0) * ((b - t0) as f64 / span)
+            };
+            let dt_s = (b - a) as f64 * 1e-9;
+            if let Err(e) = observer.update(&y, &WheelInput::from(u), None, dt_s) {
+                err = Some(e);
+            }
+        });
+        self.last_encoders = Some(e);
+        self.schedule.prune_before(t1);
+        match err {
+            // Unreachable with checked inputs (finite angles and set-points, bounded gap).
+            Some(e) => Err(InputError::Observer(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Stamp of the last reading the observer consumed.
+    pub fn encoders_stamp_ns(&self) -> Option<u64> {
+        self.last_encoders.map(|e| e.stamp_ns)
+    }
+
+    /// Accepts a camera pose of this robot (finite, not older than the current one).
+    pub fn set_pose(&mut self, p: PoseEstimate) -> Result<(), InputError> {
+        finite("camera pose", &[p.x_m, p.y_m, p.theta_rad])?;
+        if let Some(last) = self.pose
+            && p.stamp_ns < last.stamp_ns
+        {
+            return Err(InputError::OutOfOrder {
+                what: "camera pose",
+                stamp_ns: p.stamp_ns,
+                last_ns: last.stamp_ns,
+            });
+        }
+        self.pose = Some(p);
+        Ok(())
+    }
+
+    /// Accepts a camera target estimate (finite, not older than the current one).
+    pub fn set_target(&mut self, t: TargetEstimate) -> Result<(), InputError> {
+        finite("camera target", &t.target.to_array())?;
+        if let Some(last) = self.target
+            && t.stamp_ns < last.stamp_ns
+        {
+            return Err(InputError::OutOfOrder {
+                what: "camera target",
+                stamp_ns: t.stamp_ns,
+                last_ns: last.stamp_ns,
+            });
+        }
+        self.target = Some(t);
+        Ok(())
+    }
+
+    pub fn pose(&self) -> Option<PoseEstimate> {
+        self.pose
+    }
+
+    pub fn target(&self) -> Option<TargetEstimate> {
+        self.target
+    }
+
+    /// Observer wheel states `[i_r, ω_r, e_r, i_l, ω_l, e_l]`.
+    pub fn wheel_states(&self) -> WheelStates {
+        self.observer.wheel_states()
+    }
+
+    /// ξ̃ (5.1.4): the camera pose with the observer's wheel states; `None` before the first
+    /// camera pose.
+    pub fn agent_state(&self) -> Option<DdrState> {
+        let p = self.pose?;
+        let mut xi = DdrState::zeros();
+        xi[0] = p.x_m;
+        xi[1] = p.y_m;
+        xi[2] = p.theta_rad;
+        self.observer.write_agent_state(&mut xi);
+        Some(xi)
+    }
+}

@@ -1,0 +1,277 @@
+//! The agent's zenoh loop: inputs into the [`AgentCore`], one command and one decision per
+//! tick, remote requests, the live-node refresh.
+//!
+//! Start-up: subscribe to the clock, this robot's encoders, the camera estimates and the
+//! node loads (one inbox, so one publisher's order is kept: encoders before their tick), list
+//! the live compute nodes, then declare `alive/agent/<robot>` (world-sim waits for it before
+//! tick 0, so no tick is missed). The live list is refreshed every `node_refresh_s` by a
+//! background task; the loop never waits for it.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use atoc_bus::{Bus, Received};
+use atoc_nmpc::Clock;
+use atoc_protocol::{ClockTick, Id, Message, Role};
+use tokio::sync::watch;
+
+use crate::config::{AgentConfig, ClockMode, TimingMode};
+use crate::error::AgentError;
+use crate::policy::{FixedPolicy, Policy};
+use crate::remote::{self, NodeDirectory, RemoteAttempt};
+use crate::report::AgentReport;
+use crate::step::AgentCore;
+
+/// Longest wait for the answers of one liveliness query.
+pub const LIVE_QUERY_TIMEOUT: Duration = Duration::from_millis(200);
+
+/// Monotonic wall time in seconds since creation (times onboard solves).
+#[derive(Debug, Clone, Copy)]
+pub struct WallClock(Instant);
+
+impl WallClock {
+    pub fn new() -> Self {
+        Self(Instant::now())
+    }
+}
+
+impl Default for WallClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for WallClock {
+    fn now_s(&self) -> f64 {
+        self.0.elapsed().as_secs_f64()
+    }
+}
+
+/// Resolves once `true` is on the channel, or when its sender is gone.
+async fn shutdown_requested(rx: &mut watch::Receiver<bool>) {
+    loop {
+        if *rx.borrow_and_update() {
+            return;
+        }
+        if rx.changed().await.is_err() {
+            return;
+        }
+    }
+}
+
+async fn live_nodes(bus: &Bus) -> Option<Vec<Id>> {
+    match bus.live(Role::ComputeNode, LIVE_QUERY_TIMEOUT).await {
+        Ok(ids) => Some(ids),
+        Err(e) => {
+            tracing::warn!(error = %e, "listing compute nodes failed");
+            None
+        }
+    }
+}
+
+async fn refresh_nodes(bus: Bus, period: Duration, tx: watch::Sender<Vec<Id>>) {
+    let mut every = tokio::time::interval(period);
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    every.tick().await;
+    loop {
+        every.tick().await;
+        if let Some(ids) = live_nodes(&bus).await
+            && tx.send(ids).is_err()
+        {
+            return;
+        }
+    }
+}
+
+/// Runs the agent with the configured [`FixedPolicy`] until `shutdown` is `true` (or its
+/// sender is dropped); returns what it did.
+pub async fn run(
+    bus: Bus,
+    cfg: AgentConfig,
+    shutdown: watch::Receiver<bool>,
+) -> Result<AgentReport, AgentError> {
+    let policy = Box::new(FixedPolicy::from(&cfg.policy));
+    run_with_policy(bus, cfg, policy, shutdown).await
+}
+
+/// [`run`] with any [`Policy`] (the GP allocator).
+pub async fn run_with_policy(
+    bus: Bus,
+    cfg: AgentConfig,
+    policy: Box<dyn Policy>,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<AgentReport, AgentError> {
+    let mut core = AgentCore::new(cfg.clone(), policy)?;
+    let keys = bus.keys().clone();
+    let robot = core.robot().clone();
+    let (ugv_key, uav_key) = match cfg.camera_id()? {
+        Some(c) => (keys.camera_ugv(&c, &robot), keys.camera_uav(&c)),
+        None => (keys.camera_ugv_of(&robot), keys.camera_uav_all()),
+    };
+    let inputs = [
+        keys.clock(),
+        keys.encoders(&robot),
+        ugv_key,
+        uav_key,
+        keys.compute_load_all(),
+    ];
+    let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    let mut inbox = bus.subscribe_all(&refs).await?;
+    let mut nodes = NodeDirectory::new();
+    nodes.set_live(live_nodes(&bus).await.unwrap_or_default());
+    let (live_tx, mut live_rx) = watch::channel(nodes.live().to_vec());
+    let refresher = tokio::spawn(refresh_nodes(
+        bus.clone(),
+        Duration::from_secs_f64(cfg.node_refresh_s),
+        live_tx,
+    ));
+    let token = bus.declare_alive(Role::Agent, &robot).await?;
+    tracing::info!(%robot, nodes = nodes.live().len(), "agent up");
+
+    let mut svc = Service {
+        bus: &bus,
+        core: &mut core,
+        nodes: &mut nodes,
+        ticks: VecDeque::new(),
+        wall: WallClock::new(),
+        cmd_key: keys.wheel_cmd(&robot),
+        decision_key: keys.decision(&robot),
+        remote_timeout: Duration::from_secs_f64(match cfg.timing {
+            TimingMode::Measured => cfg.remote_deadline_s,
+            TimingMode::Modeled => cfg.remote_deadline_s.max(cfg.modeled.wall_timeout_s),
+        }),
+    };
+    let camera_wait = Duration::from_secs_f64(cfg.camera_wait_s);
+    'run: loop {
+        let next = tokio::select! {
+            biased;
+            () = shutdown_requested(&mut shutdown) => break 'run,
+            m = inbox.recv() => m,
+        };
+        let Some(m) = next else { break 'run };
+        svc.dispatch(m);
+        while let Some(tick) = svc.ticks.pop_front() {
+            if cfg.clock == ClockMode::Realtime && !svc.ticks.is_empty() {
+                svc.core.note_skipped_tick();
+                continue;
+            }
+            if cfg.clock == ClockMode::Lockstep && !svc.core.camera_ready(tick.stamp_ns) {
+                let deadline = tokio::time::Instant::now() + camera_wait;
+                loop {
+                    tokio::select! {
+                        biased;
+                        () = shutdown_requested(&mut shutdown) => break 'run,
+                        () = tokio::time::sleep_until(deadline) => {
+                            svc.core.note_camera_wait_timeout();
+                            tracing::debug!(stamp_ns = tick.stamp_ns, "camera wait timed out");
+                            break;
+                        }
+                        m = inbox.recv() => match m {
+                            Some(m) => svc.dispatch(m),
+                            None => break 'run,
+                        },
+                    }
+                    if svc.core.camera_ready(tick.stamp_ns) {
+                        break;
+                    }
+                }
+            }
+            if live_rx.has_changed().unwrap_or(false) {
+                let ids = live_rx.borrow_and_update().clone();
+                svc.nodes.set_live(ids);
+            }
+            svc.serve(&tick).await;
+        }
+    }
+    refresher.abort();
+    drop(token);
+    let mut report = core.report();
+    report.bad_inputs.bus_rejected = bus.stats().rejected();
+    tracing::info!("{report}");
+    Ok(report)
+}
+
+struct Service<'a> {
+    bus: &'a Bus,
+    core: &'a mut AgentCore,
+    nodes: &'a mut NodeDirectory,
+    ticks: VecDeque<ClockTick>,
+    wall: WallClock,
+    cmd_key: String,
+    decision_key: String,
+    remote_timeout: Duration,
+}
+
+impl Service<'_> {
+    /// Routes one input; a message of the wrong type for its key is refused and counted.
+    fn dispatch(&mut self, r: Received) {
+        let Received { key, msg } = r;
+        let expected = self
+            .bus
+            .keys()
+            .parse(&key)
+            .ok()
+            .and_then(|k| k.message_kind());
+        if expected != Some(msg.kind()) {
+            self.bus
+                .stats()
+                .rejected
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            tracing::warn!(%key, got = %msg.kind(), "message of the wrong type for its key");
+            return;
+        }
+        let result = match msg {
+            Message::ClockTick(t) => {
+                self.ticks.push_back(t);
+                Ok(())
+            }
+            Message::EncoderReading(e) => self.core.on_encoders(&e),
+            Message::CameraUgv(m) => self.core.on_camera_ugv(&m).map(|_| ()),
+            Message::CameraUav(m) => self.core.on_camera_uav(&m).map(|_| ()),
+            Message::NodeLoad(l) => {
+                self.nodes.on_load(l);
+                Ok(())
+            }
+            _ => Ok(()),
+        };
+        if let Err(e) = result {
+            tracing::warn!(%key, error = %e, "input refused");
+        }
+    }
+
+    /// One period: plan, remote request if planned, decide, publish.
+    async fn serve(&mut self, tick: &ClockTick) {
+        let prepared = match self.core.prepare(tick, self.nodes.live().len()) {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::warn!(error = %e, "tick refused");
+                return;
+            }
+        };
+        let attempt = match self.core.solve_request(&prepared) {
+            None => RemoteAttempt::NotPlanned,
+            Some(req) => match self.nodes.pick() {
+                None => RemoteAttempt::NoLiveNode,
+                Some(node) => remote::request(self.bus, node, req, self.remote_timeout).await,
+            },
+        };
+        if let RemoteAttempt::Failed { .. } = &attempt {
+            self.core.note_bad_reply_message();
+        }
+        let out = self.core.complete(prepared, attempt, &self.wall);
+        tracing::debug!(
+            stamp_ns = out.cmd.stamp_ns,
+            outcome = ?out.decision.outcome,
+            delay_ns = out.cmd.delay_ns,
+            "period served"
+        );
+        if let Err(e) = self.bus.put(&self.cmd_key, out.cmd).await {
+            self.core.note_publish_error();
+            tracing::warn!(error = %e, "publishing the wheel command failed");
+        }
+        if let Err(e) = self.bus.put(&self.decision_key, out.decision).await {
+            self.core.note_publish_error();
+            tracing::warn!(error = %e, "publishing the decision failed");
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! `atoc run`: the whole chase in one process. World-sim, a compute node and one agent per
+//! robot share one in-process zenoh session (peer mode, no endpoints, no scouting: nothing
+//! leaves the process), lockstep by default, and a summary is printed at the end.
+
+pub mod config;
+mod recorder;
+pub mod summary;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use atoc_bus::{Bus, ZenohArgs};
+use atoc_protocol::{Keys, WireFormat};
+use clap::Args;
+use tokio::sync::watch;
+
+pub use config::{DEFAULT_RUN_TOML, RunConfig};
+pub use summary::RunSummary;
+
+#[derive(Args, Debug, Default)]
+pub struct RunArgs {
+    /// Run configuration (TOML, see deploy/config/run.toml); default: the built-in one.
+    #[arg(long, env = "ATOC_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// Scenario: a built-in name (thesis, hover_line, figure_eight, random_waypoints,
+    /// arc_spiral) or a scenario TOML file.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Pace the simulation with the wall clock instead of lockstep.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Write the summary as JSON to this file.
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+    /// Horizon N of the fixed policy.
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Where to solve: local, remote, remote_with_fallback.
+    #[arg(long)]
+    pub placement: Option<String>,
+    /// Simulated duration [s] (default: the scenario's).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Seed of every random draw (world and camera).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Deterministic compute times (modeled from N and iterations) instead of measured ones.
+    #[arg(long)]
+    pub modeled_timing: bool,
+    /// Wire format on the in-process bus.
+    #[arg(long, default_value = "postcard")]
+    pub format: WireFormat,
+}
+
+/// Merge the command-line overrides into the configuration.
+pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
+    let mut cfg = match &args.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("reading {}", p.display()))?;
+            RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))?
+        }
+        None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config")?,
+    };
+    if let Some(s) = &args.scenario {
+        cfg.world_sim.world.scenario = s.clone();
+    }
+    if args.realtime {
+        cfg.world_sim.clock = atoc_world_sim::ClockMode::Realtime;
+        cfg.agent.clock = atoc_agent::config::ClockMode::Realtime;
+    }
+    if let Some(n) = args.horizon {
+        cfg.agent.policy.horizon = n;
+    }
+    if let Some(p) = &args.placement {
+        cfg.agent.policy.placement = serde_json::from_value(serde_json::Value::String(p.clone()))
+            .with_context(|| format!("placement {p:?}: expected local, remote or remote_with_fallback"))?;
+    }
+    if let Some(d) = args.duration_s {
+        cfg.world_sim.duration_s = Some(d);
+    }
+    if let Some(seed) = args.seed {
+        cfg.world_sim.world.seed = seed;
+        cfg.compute_node.seed = seed;
+    }
+    if args.modeled_timing {
+        cfg.agent.timing = atoc_agent::config::TimingMode::Modeled;
+    }
+    Ok(cfg)
+}
+
+/// Run the chase described by `cfg` to its end and return the summary.
+pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<RunSummary> {
+    let session = atoc_bus::open(
+        ZenohArgs::in_process()
+            .to_zenoh_config()
+            .context("in-process zenoh configuration")?,
+    )
+    .await
+    .context("opening the in-process zenoh session")?;
+    let keys = Keys::new(&cfg.world_sim.world.world_id).context("world id")?;
+    let bus = Bus::new(session.clone(), keys, format);
+    let (stop_tx, stop_rx) = watch::channel(false);
+
+    let mut recorder = recorder::Recorder::start(&bus, cfg.transient_s, cfg.heading_min_speed_mps)
+        .await
+        .context("subscribing the recorder")?;
+    let node = tokio::spawn(atoc_compute_node::service::run(
+        bus.clone(),
+        cfg.compute_node.clone(),
+        stop_rx.clone(),
+    ));
+    let mut agents = Vec::new();
+    for a in cfg.agents() {
+        agents.push(tokio::spawn(atoc_agent::run(bus.clone(), a, stop_rx.clone())));
+    }
+    let started = Instant::now();
+    let world = atoc_world_sim::service::run(bus.clone(), cfg.world_sim.clone(), stop_rx.clone());
+    tokio::pin!(world);
+    // Score as the truth arrives so the inbox stays small.
+    let world_report = loop {
+        tokio::select! {
+            r = &mut world => break r.context("world-sim")?,
+            _ = tokio::time::sleep(Duration::from_millis(20)) => recorder.drain(),
+        }
+    };
+    let wall_s = started.elapsed().as_secs_f64();
+    // Let the last messages land, then stop the services.
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    recorder.drain();
+    let _ = stop_tx.send(true);
+    let limit = Duration::from_secs_f64(cfg.shutdown_timeout_s);
+    let node_report = match tokio::time::timeout(limit, node).await {
+        Ok(joined) => joined.context("compute-node task")?.context("compute-node")?,
+        Err(_) => bail!("compute-node did not stop within {limit:?}"),
+    };
+    let mut agent_reports = Vec::new();
+    for a in agents {
+        match tokio::time::timeout(limit, a).await {
+            Ok(joined) => agent_reports.push(joined.context("agent task")?.context("agent")?),
+            Err(_) => bail!("an agent did not stop within {limit:?}"),
+        }
+    }
+    let rejected = bus.stats().rejected();
+    let _ = session.close().await;
+    Ok(RunSummary::new(
+        &cfg,
+        world_report,
+        node_report,
+        agent_reports,
+        recorder.scores(),
+        wall_s,
+        rejected,
+    ))
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let cfg = resolve_config(&args)?;
+    let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;
+    let summary = rt.block_on(run_chase(cfg, args.format))?;
+    println!("{}", summary.table());
+    if let Some(p) = &args.summary_json {
+        let text = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,125 @@
+//! The end-of-run summary: what `atoc run` prints and writes with `--summary-json`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use atoc_agent::AgentReport;
+use atoc_compute_node::service::NodeReport;
+use atoc_world_sim::WorldReport;
+use serde::Serialize;
+
+use super::config::RunConfig;
+use crate::chase_metrics::ChaseScore;
+
+/// Top-level figures summed (counts) or pooled (RMS) over the robots, then the details.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub horizon: usize,
+    pub placement: String,
+    /// Planar distance UAV–robot after the transient, RMS over truth samples and robots [m].
+    pub position_error_rms_m: f64,
+    pub position_error_max_m: f64,
+    /// Heading alignment modulo π after the transient, RMS [rad].
+    pub heading_error_rms_rad: f64,
+    pub transient_s: f64,
+    /// Periods whose command was late: at the world (lockstep timeout) plus at the agents
+    /// (solution ready after the next tick).
+    pub missed_deadlines: u64,
+    pub steps: u64,
+    pub remote_solves: u64,
+    pub local_solves: u64,
+    pub fallbacks: u64,
+    pub held_previous: u64,
+    pub rejected_messages: u64,
+    pub wall_time_s: f64,
+    pub sim_time_s: f64,
+    /// Wall time per control period, the whole loop included [ms].
+    pub wall_ms_per_period: f64,
+    pub scores: BTreeMap<String, ChaseScore>,
+    pub agents: Vec<AgentReport>,
+    pub world: WorldReport,
+    pub compute_node: NodeReport,
+}
+
+fn pooled_rms(scores: &BTreeMap<String, ChaseScore>, pick: impl Fn(&ChaseScore) -> (f64, u64)) -> f64 {
+    let (mut sum, mut n) = (0.0, 0u64);
+    for s in scores.values() {
+        let (rms, k) = pick(s);
+        if k > 0 {
+            sum += rms * rms * k as f64;
+            n += k;
+        }
+    }
+    if n == 0 { f64::NAN } else { (sum / n as f64).sqrt() }
+}
+
+impl RunSummary {
+    pub fn new(
+        cfg: &RunConfig,
+        world: WorldReport,
+        compute_node: NodeReport,
+        agents: Vec<AgentReport>,
+        scores: BTreeMap<String, ChaseScore>,
+        wall_time_s: f64,
+        rejected_messages: u64,
+    ) -> Self {
+        let sum = |f: fn(&AgentReport) -> u64| agents.iter().map(f).sum::<u64>();
+        let periods = world.steps.max(1) as f64;
+        Self {
+            scenario: world.scenario.clone(),
+            horizon: cfg.agent.policy.horizon,
+            placement: serde_json::to_value(cfg.agent.policy.placement)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            position_error_rms_m: pooled_rms(&scores, |s| (s.position_error_rms_m, s.samples)),
+            position_error_max_m: scores.values().map(|s| s.position_error_max_m).fold(0.0, f64::max),
+            heading_error_rms_rad: pooled_rms(&scores, |s| (s.heading_error_rms_rad, s.heading_samples)),
+            transient_s: cfg.transient_s,
+            missed_deadlines: world.missed_deadlines_total + sum(|a| a.missed_deadlines),
+            steps: world.steps,
+            remote_solves: sum(|a| a.remote_fresh),
+            local_solves: sum(|a| a.local_solves),
+            fallbacks: sum(|a| a.fallbacks.total()),
+            held_previous: sum(|a| a.held_previous),
+            rejected_messages,
+            wall_time_s,
+            sim_time_s: world.sim_time_s,
+            wall_ms_per_period: wall_time_s * 1e3 / periods,
+            scores,
+            agents,
+            world,
+            compute_node,
+        }
+    }
+
+    /// A human-readable table.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "atoc run: scenario {}, N = {}, placement {}", self.scenario, self.horizon, self.placement);
+        let _ = writeln!(s, "  sim time            {:>10.2} s in {:.2} s wall ({:.3} ms per period, {:.0}x real time)",
+            self.sim_time_s, self.wall_time_s, self.wall_ms_per_period, self.sim_time_s / self.wall_time_s.max(1e-9));
+        let _ = writeln!(s, "  position error RMS  {:>10.4} m (max {:.4} m, after {} s)", self.position_error_rms_m, self.position_error_max_m, self.transient_s);
+        let _ = writeln!(s, "  heading error RMS   {:>10.4} rad (mod pi)", self.heading_error_rms_rad);
+        let _ = writeln!(s, "  steps               {:>10}", self.steps);
+        let _ = writeln!(s, "  missed deadlines    {:>10}", self.missed_deadlines);
+        let _ = writeln!(s, "  solves local/remote {:>10} / {}", self.local_solves, self.remote_solves);
+        let _ = writeln!(s, "  fallbacks / held    {:>10} / {}", self.fallbacks, self.held_previous);
+        let _ = writeln!(s, "  rejected messages   {:>10}", self.rejected_messages);
+        for a in &self.agents {
+            for t in &a.local_solve_ms {
+                let _ = writeln!(s, "  {} local  N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms);
+            }
+            for t in &a.remote_solve_ms {
+                let _ = writeln!(s, "  {} remote N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms);
+            }
+            if let Some(o) = &a.remote_overhead_us {
+                let _ = writeln!(s, "  {} remote overhead (round trip - solve): {o:?}", a.robot);
+            }
+        }
+        s
+    }
+}
