@@ -165,8 +165,8 @@ fn feed_run(cfg: CameraConfig, steps: u64) -> (CameraFeed, Vec<(u64, Vec<Message
 // (30 Hz on the 10 ms truth grid) and the tick: 30 mm for the UAV, 6 mm for the robots. The
 // noise-free filters on motions they model exactly (constant velocity, constant-(v, ω) arc)
 // are far closer once settled.
-const UAV_POS_TOL_M: f64 = 3e-3;
-const UGV_POS_TOL_M: f64 = 1e-3;
+const UAV_POS_TOL_M: f64 = 1e-3;
+const UGV_POS_TOL_M: f64 = 5e-4;
 
 #[test]
 fn estimates_on_every_tick_extrapolated_to_the_tick() {
