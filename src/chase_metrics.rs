@@ -51,7 +51,15 @@ impl ChaseMetrics {
         if t_s < self.transient_s {
             return;
         }
-        let values = [uav_xy[0], uav_xy[1], uav_vxy[0], uav_vxy[1], ugv_pose[0], ugv_pose[1], ugv_pose[2]];
+        let values = [
+            uav_xy[0],
+            uav_xy[1],
+            uav_vxy[0],
+            uav_vxy[1],
+            ugv_pose[0],
+            ugv_pose[1],
+            ugv_pose[2],
+        ];
         if !values.iter().all(|v| v.is_finite()) {
             return;
         }
@@ -67,7 +75,13 @@ impl ChaseMetrics {
     }
 
     pub fn score(&self) -> ChaseScore {
-        let rms = |s: f64, n: u64| if n == 0 { f64::NAN } else { (s / n as f64).sqrt() };
+        let rms = |s: f64, n: u64| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                (s / n as f64).sqrt()
+            }
+        };
         ChaseScore {
             position_error_rms_m: rms(self.pos_sq_sum, self.pos_n),
             position_error_max_m: self.pos_max,

@@ -32,7 +32,9 @@ pub fn run(args: RouterArgs) -> anyhow::Result<()> {
             zargs.listen = vec![DEFAULT_LISTEN.to_string()];
         }
         let cfg = zargs.to_zenoh_config().context("router configuration")?;
-        let session = atoc_bus::open(cfg).await.context("opening the router session")?;
+        let session = atoc_bus::open(cfg)
+            .await
+            .context("opening the router session")?;
         let keys = atoc_protocol::Keys::new(&args.world).context("world id")?;
         let id = atoc_protocol::Id::new(args.id.clone()).context("router id")?;
         let _token = session
@@ -45,7 +47,9 @@ pub fn run(args: RouterArgs) -> anyhow::Result<()> {
         match args.run_for_s {
             Some(s) => tokio::time::sleep(std::time::Duration::from_secs_f64(s)).await,
             None => {
-                tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
+                tokio::signal::ctrl_c()
+                    .await
+                    .context("waiting for Ctrl-C")?;
             }
         }
         session

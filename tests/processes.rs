@@ -39,7 +39,11 @@ impl Drop for Procs {
 }
 
 fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 fn spawn(procs: &mut Procs, name: &str, args: &[&str], stdout: Stdio) {
@@ -63,7 +67,15 @@ fn chase_across_processes_through_a_router() {
     spawn(
         &mut procs,
         "atoc",
-        &["router", "--listen", &endpoint, "--world", WORLD, "--run-for-s", "120"],
+        &[
+            "router",
+            "--listen",
+            &endpoint,
+            "--world",
+            WORLD,
+            "--run-for-s",
+            "120",
+        ],
         Stdio::null(),
     );
     spawn(&mut procs, "compute-node", &client, Stdio::null());
@@ -88,14 +100,25 @@ fn chase_across_processes_through_a_router() {
         let bus = Bus::new(session, Keys::new(WORLD).unwrap(), WireFormat::Postcard);
         let keys = bus.keys().clone();
         let mut inbox = bus
-            .subscribe_all(&[&keys.truth_uav(), &keys.truth_ugv_all(), &keys.decision_all()])
+            .subscribe_all(&[
+                &keys.truth_uav(),
+                &keys.truth_ugv_all(),
+                &keys.decision_all(),
+            ])
             .await
             .unwrap();
 
         // The world starts last: it waits for the agent's and the node's liveliness.
         let mut world = Command::new(bin("world-sim"))
             .args(client)
-            .args(["--scenario", "hover_line", "--duration-s", "12", "--seed", "3"])
+            .args([
+                "--scenario",
+                "hover_line",
+                "--duration-s",
+                "12",
+                "--seed",
+                "3",
+            ])
             .env("RUST_LOG", "warn")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -108,7 +131,10 @@ fn chase_across_processes_through_a_router() {
         let mut remote_solves = 0u64;
         let deadline = Instant::now() + Duration::from_secs(120);
         loop {
-            assert!(Instant::now() < deadline, "the chase did not finish in time");
+            assert!(
+                Instant::now() < deadline,
+                "the chase did not finish in time"
+            );
             if let Some(status) = world.try_wait().unwrap() {
                 assert!(status.success(), "world-sim failed: {status}");
                 break;
@@ -124,7 +150,12 @@ fn chase_across_processes_through_a_router() {
                     if let Some((t, p, v)) = last_uav
                         && t == g.stamp_ns
                     {
-                        metrics.add(t as f64 * 1e-9, [p[0], p[1]], [v[0], v[1]], [g.state[0], g.state[1], g.state[2]]);
+                        metrics.add(
+                            t as f64 * 1e-9,
+                            [p[0], p[1]],
+                            [v[0], v[1]],
+                            [g.state[0], g.state[1], g.state[2]],
+                        );
                     }
                 }
                 Message::Decision(d) => remote_solves = d.counters.remote_fresh,
@@ -133,12 +164,20 @@ fn chase_across_processes_through_a_router() {
         }
         let mut out = String::new();
         use std::io::Read;
-        world.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+        world
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
         let report: serde_json::Value = serde_json::from_str(&out).expect("world-sim report JSON");
         assert_eq!(report["steps"], 301, "12 s at Ts = 0.04 s is 301 ticks");
         assert_eq!(report["interrupted"], false);
         assert_eq!(report["rejected_commands"], 0);
-        assert_eq!(report["commands_applied"], 300, "one command per period reached the world");
+        assert_eq!(
+            report["commands_applied"], 300,
+            "one command per period reached the world"
+        );
         (metrics.score(), remote_solves)
     });
     assert!(metrics.samples > 500, "truth reached the test: {metrics:?}");
@@ -146,5 +185,8 @@ fn chase_across_processes_through_a_router() {
         metrics.position_error_rms_m < 0.10,
         "the robot stays under the quadrotor: {metrics:?}"
     );
-    assert!(remote_solves > 0, "solves went over the network to the compute node");
+    assert!(
+        remote_solves > 0,
+        "solves went over the network to the compute node"
+    );
 }

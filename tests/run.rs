@@ -41,8 +41,16 @@ fn the_robot_chases_the_quadrotor() {
     assert_eq!(s.missed_deadlines, 0);
     assert_eq!(s.local_solves, s.steps, "one onboard solve per period");
     assert_eq!(s.rejected_messages, 0);
-    assert!(s.position_error_rms_m < 0.05, "position error {} m", s.position_error_rms_m);
-    assert!(s.heading_error_rms_rad < 0.3, "heading error {} rad", s.heading_error_rms_rad);
+    assert!(
+        s.position_error_rms_m < 0.05,
+        "position error {} m",
+        s.position_error_rms_m
+    );
+    assert!(
+        s.heading_error_rms_rad < 0.3,
+        "heading error {} rad",
+        s.heading_error_rms_rad
+    );
 }
 
 #[test]
@@ -53,5 +61,8 @@ fn same_seed_same_run_in_lockstep_with_modeled_timing() {
     // Bit-identical scores: same truth, same camera noise, same solves, whatever the format.
     assert_eq!(a.scores, b.scores);
     let c = chase(config("figure_eight", 8.0, 8, true), WireFormat::Postcard);
-    assert_ne!(a.scores, c.scores, "another seed gives another camera noise");
+    assert_ne!(
+        a.scores, c.scores,
+        "another seed gives another camera noise"
+    );
 }

@@ -10,6 +10,10 @@
 //! so the split changes nothing but the input; and the integral error it carries,
 //! `e_i ← e_i + Σ ω_d Δτ − Δϑ`, telescopes to the exact `∫ω_d dt − (ϑ₁ − ϑ₀)`.
 //!
+//! The schedule is what the agent sent, at `stamp + delay`: exact in lockstep, where the world
+//! waits for every command. In realtime a command reaching the world after its effective time
+//! takes effect on arrival, so the observer's input leads the truth by that lateness.
+//!
 //! The first reading is the observer's reference: the robot is taken at rest with zero
 //! integral errors (world-sim starts it so). An agent started on a moving robot converges in
 //! ω and i within the observer's time constants, but keeps the integrators' offset.

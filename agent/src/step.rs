@@ -15,7 +15,8 @@
 //!    (`HeldPrevious`, delay 0: it is already onboard), or zero when there is none
 //!    (`Stopped`, as before the first camera estimates).
 //!
-//! Every period produces exactly one [`WheelCmd`] (stamp t_k, delay d) and one [`Decision`].
+//! Every period produces exactly one [`WheelCmd`] (stamp t_k, delay d) and one [`Decision`]
+//! (`horizon` 0 and placement `Local` when no solve was planned, before the first estimates).
 
 use atoc_control::{DdrModel, DdrState};
 use atoc_nmpc::{Clock, NmpcSolver, NoClock, TargetState, WarmStart};

@@ -298,3 +298,68 @@ async fn a_busy_node_makes_it_fall_back_and_count_busy() {
         assert_eq!(req.warm_start.is_some(), k > 0);
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_waits_for_the_camera_and_survives_garbage() {
+    let bus = bus("agent-wait").await;
+    let keys = bus.keys().clone();
+    let mut cfg = config(PlacementMode::Local);
+    cfg.camera_wait_s = 0.3;
+    let mut run = start(&bus, cfg).await;
+    // Garbage on the encoder key and a message of the wrong type on the clock key.
+    timeout(
+        WAIT,
+        bus.session()
+            .put(keys.encoders(&id("r1")), b"\x01garbage".to_vec())
+            .encoding(atoc_protocol::POSTCARD_ENCODING),
+    )
+    .await
+    .unwrap()
+    .unwrap();
+    let wrong = EncoderReading {
+        stamp_ns: 0,
+        robot: id("r1"),
+        angle_r_rad: 0.0,
+        angle_l_rad: 0.0,
+    };
+    timeout(WAIT, bus.put(&keys.clock(), wrong))
+        .await
+        .unwrap()
+        .unwrap();
+    // Tick 0 with no estimate at all: the wait runs out, the wheels get zero.
+    let tick = |k: u64| ClockTick {
+        stamp_ns: k * TS_NS,
+        step: k,
+        period_ns: TS_NS,
+    };
+    timeout(WAIT, bus.put(&keys.clock(), tick(0)))
+        .await
+        .unwrap()
+        .unwrap();
+    let (cmd, d) = outputs(&mut run.out).await;
+    assert_eq!((cmd.stamp_ns, d.outcome), (0, DecisionOutcome::Stopped));
+    assert_eq!(
+        (cmd.omega_dr_radps, cmd.omega_dl_radps, cmd.delay_ns),
+        (0.0, 0.0, 0)
+    );
+    // Tick 1: the camera answers 100 ms after the tick; the agent waits for it.
+    timeout(WAIT, bus.put(&keys.clock(), tick(1)))
+        .await
+        .unwrap()
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    assert!(
+        run.out.try_recv().is_none(),
+        "decided before the camera answered"
+    );
+    publish_period(&bus, 1).await; // encoders, a duplicate tick 1 (refused), camera
+    let (cmd, d) = outputs(&mut run.out).await;
+    assert_eq!((cmd.stamp_ns, d.outcome), (TS_NS, DecisionOutcome::Fresh));
+    no_more_output(&mut run.out).await;
+    let report = run.stop().await;
+    assert_eq!(report.steps, 2);
+    assert_eq!(report.stopped_no_estimate, 1);
+    assert_eq!(report.stale_inputs.camera_wait_timeouts, 1);
+    assert_eq!(report.bad_inputs.ticks, 1);
+    assert_eq!(report.bad_inputs.bus_rejected, 2);
+}

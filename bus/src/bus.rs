@@ -10,7 +10,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use atoc_protocol::{
-    Id, Keys, Message, Payload, Role, WireFormat, decode_with_encoding, encode_checked, encoding_for,
+    Id, Keys, Message, Payload, Role, WireFormat, decode_with_encoding, encode_checked,
+    encoding_for,
 };
 use tokio::sync::mpsc;
 use zenoh::Session;
@@ -60,7 +61,10 @@ pub struct Inbox {
 impl Inbox {
     /// Next message, or `None` after `timeout`.
     pub async fn recv_timeout(&mut self, timeout: Duration) -> Option<Received> {
-        tokio::time::timeout(timeout, self.rx.recv()).await.ok().flatten()
+        tokio::time::timeout(timeout, self.rx.recv())
+            .await
+            .ok()
+            .flatten()
     }
 
     /// Next message, waiting as long as it takes; `None` once the bus is gone.
@@ -75,7 +79,12 @@ impl Inbox {
 }
 
 /// Decode one sample's bytes; counts and logs failures.
-pub fn decode_counted(stats: &BusStats, key: &str, bytes: &[u8], encoding: &str) -> Option<Message> {
+pub fn decode_counted(
+    stats: &BusStats,
+    key: &str,
+    bytes: &[u8],
+    encoding: &str,
+) -> Option<Message> {
     match decode_with_encoding(bytes, encoding) {
         Ok(m) => {
             stats.received.fetch_add(1, Ordering::Relaxed);

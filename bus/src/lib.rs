@@ -5,7 +5,7 @@ pub mod bus;
 pub mod error;
 pub mod session;
 
-pub use bus::{Bus, BusStats, Inbox, Received};
 pub use args::{ZenohArgs, ZenohMode};
+pub use bus::{Bus, BusStats, Inbox, Received};
 pub use error::BusError;
 pub use session::open;

@@ -49,7 +49,11 @@ impl ZenohArgs {
         set(
             &mut cfg,
             "scouting/multicast/enabled",
-            if self.multicast_scouting { "true" } else { "false" },
+            if self.multicast_scouting {
+                "true"
+            } else {
+                "false"
+            },
         )?;
         for kv in &self.set {
             let (k, v) = kv.split_once('=').ok_or_else(|| BusError::Config {

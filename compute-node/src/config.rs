@@ -108,7 +108,11 @@ impl ServiceConfig {
         if usize::from(u16::MAX) < self.nmpc.max_horizon {
             return Err(invalid(
                 "nmpc.max_horizon",
-                format!("{} > {} (requests carry a u16)", self.nmpc.max_horizon, u16::MAX),
+                format!(
+                    "{} > {} (requests carry a u16)",
+                    self.nmpc.max_horizon,
+                    u16::MAX
+                ),
             ));
         }
         if let Some(w) = self.workers
@@ -122,8 +126,7 @@ impl ServiceConfig {
                 format!("{} not in 1..={MAX_QUEUE_CAPACITY}", self.queue_capacity),
             ));
         }
-        if !(self.load_rate_hz.is_finite() && self.load_rate_hz > 0.0 && self.load_rate_hz <= 1e4)
-        {
+        if !(self.load_rate_hz.is_finite() && self.load_rate_hz > 0.0 && self.load_rate_hz <= 1e4) {
             return Err(invalid(
                 "load_rate_hz",
                 format!("{} not in (0, 1e4]", self.load_rate_hz),

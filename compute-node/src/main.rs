@@ -86,7 +86,9 @@ fn main() -> anyhow::Result<()> {
     let zcfg = cli.zenoh.to_zenoh_config().context("zenoh configuration")?;
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;
     let report = rt.block_on(async {
-        let session = atoc_bus::open(zcfg).await.context("opening the zenoh session")?;
+        let session = atoc_bus::open(zcfg)
+            .await
+            .context("opening the zenoh session")?;
         let bus = Bus::new(session.clone(), keys, cli.format.into());
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
         tokio::spawn(async move {
@@ -106,8 +108,9 @@ fn main() -> anyhow::Result<()> {
     })?;
     let json = serde_json::to_string_pretty(&report).context("serializing the report")?;
     match &cli.report {
-        Some(path) => std::fs::write(path, json)
-            .with_context(|| format!("writing {}", path.display()))?,
+        Some(path) => {
+            std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?
+        }
         None => tracing::info!(report = %json, "final report"),
     }
     Ok(())

@@ -11,8 +11,8 @@ use atoc_compute_node::pool::{BudgetClock, Job, Pool, PoolConfig};
 use atoc_control::{DdrModel, DdrParams};
 use atoc_nmpc::{Clock, DdrState, NmpcConfig, NmpcSolver, NoClock, TargetState, WarmStart};
 use atoc_protocol::{
-    ClockTick, Id, Message, SolveExit, SolveOutcome, SolveReply, SolveRequest, WireFormat,
-    encode, encoding_for,
+    ClockTick, Id, Message, SolveExit, SolveOutcome, SolveReply, SolveRequest, WireFormat, encode,
+    encoding_for,
 };
 
 const WAIT: Duration = Duration::from_secs(30);
@@ -133,7 +133,11 @@ fn replies_equal_a_direct_solve_bit_for_bit() {
         assert_eq!(reply.request_id, req.request_id, "ctx {ctx}");
         assert_eq!(reply.node, "n1");
         let want = direct(req);
-        assert!(want.status.iterations > 0, "request {}: trivial", req.request_id);
+        assert!(
+            want.status.iterations > 0,
+            "request {}: trivial",
+            req.request_id
+        );
         let SolveOutcome::Solved {
             inputs,
             cost,
@@ -143,7 +147,12 @@ fn replies_equal_a_direct_solve_bit_for_bit() {
             panic!("not solved: {:?}", reply.outcome)
         };
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&inputs), bits(&want.inputs), "request {}", req.request_id);
+        assert_eq!(
+            bits(&inputs),
+            bits(&want.inputs),
+            "request {}",
+            req.request_id
+        );
         assert_eq!(cost.to_bits(), want.status.cost.to_bits());
         assert_eq!(status.iterations, want.status.iterations);
         assert_eq!(
@@ -155,7 +164,11 @@ fn replies_equal_a_direct_solve_bit_for_bit() {
     }
     let report = pool.shutdown();
     assert_eq!((report.solved, report.busy, report.rejected), (3, 0, 0));
-    let horizons: Vec<_> = report.per_horizon.iter().map(|h| (h.horizon, h.solves)).collect();
+    let horizons: Vec<_> = report
+        .per_horizon
+        .iter()
+        .map(|h| (h.horizon, h.solves))
+        .collect();
     assert_eq!(horizons, vec![(7, 1), (12, 1), (30, 1)]);
     for h in &report.per_horizon {
         assert!(h.min_s <= h.mean_s && h.mean_s <= h.max_s && h.std_s == 0.0);
@@ -181,7 +194,12 @@ fn a_full_queue_answers_busy_at_once_and_load_shows_it() {
     let load = pool.load();
     load.validate().unwrap();
     assert_eq!(
-        (load.queue_len, load.capacity, load.workers, load.busy_workers),
+        (
+            load.queue_len,
+            load.capacity,
+            load.workers,
+            load.busy_workers
+        ),
         (1, 1, 1, 1)
     );
     assert_eq!((load.solved, load.busy_replies, load.rejected), (1, 20, 0));
@@ -203,15 +221,24 @@ fn malformed_and_out_of_range_requests_are_rejected_and_counted() {
     let (pool, rx, _gate) = pool_with_gate(config(1, 4), None);
     let mut expect = Vec::new(); // (ctx, request_id, reason contains)
 
-    pool.offer(1, Some(&[0xff, 0x00, 0x13]), Some("application/postcard"), Instant::now());
+    pool.offer(
+        1,
+        Some(&[0xff, 0x00, 0x13]),
+        Some("application/postcard"),
+        Instant::now(),
+    );
     expect.push((1, 0, "undecodable"));
     pool.offer(2, None, None, Instant::now());
     expect.push((2, 0, "without payload"));
-    offer(&pool, 3, ClockTick {
-        stamp_ns: 0,
-        step: 0,
-        period_ns: 40_000_000,
-    });
+    offer(
+        &pool,
+        3,
+        ClockTick {
+            stamp_ns: 0,
+            step: 0,
+            period_ns: 40_000_000,
+        },
+    );
     expect.push((3, 0, "expected a SolveRequest"));
     let mut nan = request(44, 10);
     nan.state[4] = f64::NAN;
@@ -231,7 +258,12 @@ fn malformed_and_out_of_range_requests_are_rejected_and_counted() {
     expect.push((8, 48, "warm_start"));
     // A valid request announced under another message type's schema.
     let (bytes, _) = postcard(request(49, 10));
-    pool.offer(9, Some(&bytes), Some("application/postcard;ClockTick"), Instant::now());
+    pool.offer(
+        9,
+        Some(&bytes),
+        Some("application/postcard;ClockTick"),
+        Instant::now(),
+    );
     expect.push((9, 0, "announces a ClockTick"));
     // JSON bytes read as postcard (no encoding given: the node's format).
     let json = encode(&Message::from(request(50, 10)), WireFormat::Json);
@@ -244,7 +276,10 @@ fn malformed_and_out_of_range_requests_are_rejected_and_counted() {
         assert_eq!(reply.request_id, *id, "ctx {ctx}");
         match &reply.outcome {
             SolveOutcome::Rejected { reason } => {
-                assert!(reason.contains(needle), "ctx {ctx}: {reason:?} lacks {needle:?}")
+                assert!(
+                    reason.contains(needle),
+                    "ctx {ctx}: {reason:?} lacks {needle:?}"
+                )
             }
             other => panic!("ctx {ctx}: {other:?}"),
         }

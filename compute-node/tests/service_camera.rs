@@ -65,7 +65,7 @@ fn world_step(i: u64) -> Vec<Message> {
     let t = (i * TRUTH_NS) as f64 * 1e-9;
     let mut out = vec![Message::from(uav_at(t))];
     out.extend(ROBOTS.iter().map(|r| Message::from(ugv_at(r, t))));
-    if (i * TRUTH_NS) % TICK_NS == 0 {
+    if (i * TRUTH_NS).is_multiple_of(TICK_NS) {
         out.push(Message::from(ClockTick {
             stamp_ns: i * TRUTH_NS,
             step: i * TRUTH_NS / TICK_NS,
@@ -186,12 +186,21 @@ fn estimates_on_every_tick_extrapolated_to_the_tick() {
     println!("{worst:?}");
     assert_eq!(worst.invalid, 0, "valid once settled");
     assert!(worst.uav_pos_m < UAV_POS_TOL_M, "{worst:?}");
-    assert!(worst.uav_theta_rad < 1e-3 && worst.uav_v_mps < 5e-3, "{worst:?}");
+    assert!(
+        worst.uav_theta_rad < 1e-3 && worst.uav_v_mps < 5e-3,
+        "{worst:?}"
+    );
     assert!(worst.ugv_pos_m < UGV_POS_TOL_M, "{worst:?}");
-    assert!(worst.ugv_theta_rad < 5e-3 && worst.ugv_vel_mps < 5e-3, "{worst:?}");
+    assert!(
+        worst.ugv_theta_rad < 5e-3 && worst.ugv_vel_mps < 5e-3,
+        "{worst:?}"
+    );
     let r = feed.report();
     assert_eq!((r.ticks, r.uav_estimates, r.ugv_estimates), (100, 100, 200));
-    assert_eq!((r.out_of_order, r.frame_errors, r.ticks_without_estimate), (0, 0, 0));
+    assert_eq!(
+        (r.out_of_order, r.frame_errors, r.ticks_without_estimate),
+        (0, 0, 0)
+    );
 }
 
 #[test]
@@ -241,15 +250,10 @@ fn a_stale_target_is_flagged_invalid_but_still_published() {
     assert!(uav.x_m.is_finite());
 }
 
-fn within<F: std::future::Future>(
-    what: &'static str,
-    f: F,
-) -> impl std::future::Future<Output = F::Output> {
-    async move {
-        tokio::time::timeout(Duration::from_secs(20), f)
-            .await
-            .unwrap_or_else(|_| panic!("timed out: {what}"))
-    }
+async fn within<F: std::future::Future>(what: &'static str, f: F) -> F::Output {
+    tokio::time::timeout(Duration::from_secs(20), f)
+        .await
+        .unwrap_or_else(|_| panic!("timed out: {what}"))
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

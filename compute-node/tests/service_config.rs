@@ -32,7 +32,10 @@ fn defaults_and_a_round_trip() {
     "#;
     let c = ServiceConfig::from_toml_str(text).unwrap();
     assert_eq!((c.node.as_str(), c.camera_id.as_str()), ("gpu-1", "top"));
-    assert_eq!((c.workers, c.worker_count(), c.queue_capacity), (Some(3), 3, 2));
+    assert_eq!(
+        (c.workers, c.worker_count(), c.queue_capacity),
+        (Some(3), 3, 2)
+    );
     assert!(!c.enable_camera && c.enable_pool);
     assert_eq!(c.camera.rate_hz, 60.0);
     assert_eq!((c.nmpc.max_horizon, c.nmpc.max_time_s), (100, Some(0.02)));
@@ -56,7 +59,10 @@ fn bad_values_name_their_field() {
         ("load_rate_hz = 0.0", "load_rate_hz"),
         ("load_rate_hz = nan", "load_rate_hz"),
         ("load_rate_hz = inf", "load_rate_hz"),
-        ("[ddr]\nwheel_radius_m = -1.0\naxle_length_m = 0.1\n[ddr.right]\nresistance_ohm = 2.0\ninductance_h = 0.03\nmotor_constant = 0.5\nfriction = 0.0\ninertia_kg_m2 = 0.01\nkp = 0.1\nki = 2.0\n[ddr.left]\nresistance_ohm = 2.0\ninductance_h = 0.03\nmotor_constant = 0.5\nfriction = 0.0\ninertia_kg_m2 = 0.01\nkp = 0.1\nki = 2.0", "ddr"),
+        (
+            "[ddr]\nwheel_radius_m = -1.0\naxle_length_m = 0.1\n[ddr.right]\nresistance_ohm = 2.0\ninductance_h = 0.03\nmotor_constant = 0.5\nfriction = 0.0\ninertia_kg_m2 = 0.01\nkp = 0.1\nki = 2.0\n[ddr.left]\nresistance_ohm = 2.0\ninductance_h = 0.03\nmotor_constant = 0.5\nfriction = 0.0\ninertia_kg_m2 = 0.01\nkp = 0.1\nki = 2.0",
+            "ddr",
+        ),
     ];
     for (text, field) in cases {
         match ServiceConfig::from_toml_str(text) {
@@ -71,7 +77,10 @@ fn bad_values_name_their_field() {
     ));
     for text in ["[nmpc]\nts_s = 0.0", "[nmpc]\nmax_horizon = 70000"] {
         assert!(
-            matches!(ServiceConfig::from_toml_str(text), Err(ServiceError::Nmpc(_))),
+            matches!(
+                ServiceConfig::from_toml_str(text),
+                Err(ServiceError::Nmpc(_))
+            ),
             "{text}"
         );
     }
@@ -84,7 +93,10 @@ fn bad_values_name_their_field() {
         "[nmpc]\nhorizon = 3",
     ] {
         assert!(
-            matches!(ServiceConfig::from_toml_str(text), Err(ServiceError::Toml(_))),
+            matches!(
+                ServiceConfig::from_toml_str(text),
+                Err(ServiceError::Toml(_))
+            ),
             "{text}"
         );
     }
@@ -106,5 +118,11 @@ async fn run_refuses_a_bad_config() {
     let r = tokio::time::timeout(std::time::Duration::from_secs(20), run(bus, cfg, rx))
         .await
         .unwrap();
-    assert!(matches!(r, Err(ServiceError::Config { field: "queue_capacity", .. })));
+    assert!(matches!(
+        r,
+        Err(ServiceError::Config {
+            field: "queue_capacity",
+            ..
+        })
+    ));
 }

@@ -100,11 +100,9 @@ async fn raw_get(bus: &Bus, key: &str, payload: Option<Vec<u8>>, enc: &str) -> V
     within("the reply stream to end", async {
         while let Ok(reply) = replies.recv_async().await {
             let sample = reply.result().expect("an ok reply");
-            let msg = decode_with_encoding(
-                &sample.payload().to_bytes(),
-                &sample.encoding().to_string(),
-            )
-            .unwrap();
+            let msg =
+                decode_with_encoding(&sample.payload().to_bytes(), &sample.encoding().to_string())
+                    .unwrap();
             match msg {
                 Message::SolveReply(r) => out.push(r),
                 other => panic!("{other:?}"),
@@ -205,16 +203,22 @@ async fn serves_solves_rejects_bad_requests_and_keeps_running() {
         }
     })
     .await;
-    assert_eq!((load.workers, load.capacity, load.node.as_str()), (2, 4, "n1"));
+    assert_eq!(
+        (load.workers, load.capacity, load.node.as_str()),
+        (2, 4, "n1")
+    );
 
     let report = n.stop().await;
     let pool = report.pool.expect("pool report");
     assert_eq!((pool.solved, pool.rejected, pool.busy), (2, 5, 0));
     assert!(report.camera.is_none());
     assert!(report.published >= 1 && report.publish_errors == 0);
-    let live = within("liveliness", bus.live(Role::ComputeNode, Duration::from_millis(300)))
-        .await
-        .unwrap();
+    let live = within(
+        "liveliness",
+        bus.live(Role::ComputeNode, Duration::from_millis(300)),
+    )
+    .await
+    .unwrap();
     assert!(!live.contains(&node), "token withdrawn at stop: {live:?}");
 }
 
@@ -238,7 +242,10 @@ async fn a_flooded_node_answers_busy_and_every_query_gets_one_reply() {
         .iter()
         .filter(|r| matches!(r.outcome, SolveOutcome::Solved { .. }))
         .count() as u64;
-    assert!(busy >= 1, "capacity 1 + 1 worker cannot hold {sent} at once");
+    assert!(
+        busy >= 1,
+        "capacity 1 + 1 worker cannot hold {sent} at once"
+    );
     assert!(solved >= 1);
     assert_eq!(busy + solved, sent, "{replies:?}");
     let mut ids: Vec<_> = replies.iter().map(|r| r.request_id).collect();
@@ -254,9 +261,12 @@ async fn two_nodes_serve_their_own_keys() {
     let bus = bus("pool3").await;
     let a = Node::start(&bus, node_cfg("a", 1, 2)).await;
     let b = Node::start(&bus, node_cfg("b", 1, 2)).await;
-    let live = within("live", bus.live(Role::ComputeNode, Duration::from_millis(300)))
-        .await
-        .unwrap();
+    let live = within(
+        "live",
+        bus.live(Role::ComputeNode, Duration::from_millis(300)),
+    )
+    .await
+    .unwrap();
     assert_eq!(live, vec![Id::new("a").unwrap(), Id::new("b").unwrap()]);
     for (node, id) in [("a", 1), ("b", 2), ("a", 3)] {
         let key = bus.keys().nmpc_solve(&Id::new(node).unwrap());

@@ -57,8 +57,8 @@ pub struct RunArgs {
 pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     let mut cfg = match &args.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))?
         }
         None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config")?,
@@ -75,7 +75,9 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     }
     if let Some(p) = &args.placement {
         cfg.agent.policy.placement = serde_json::from_value(serde_json::Value::String(p.clone()))
-            .with_context(|| format!("placement {p:?}: expected local, remote or remote_with_fallback"))?;
+            .with_context(|| {
+            format!("placement {p:?}: expected local, remote or remote_with_fallback")
+        })?;
     }
     if let Some(d) = args.duration_s {
         cfg.world_sim.duration_s = Some(d);
@@ -113,7 +115,11 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
     ));
     let mut agents = Vec::new();
     for a in cfg.agents() {
-        agents.push(tokio::spawn(atoc_agent::run(bus.clone(), a, stop_rx.clone())));
+        agents.push(tokio::spawn(atoc_agent::run(
+            bus.clone(),
+            a,
+            stop_rx.clone(),
+        )));
     }
     let started = Instant::now();
     let world = atoc_world_sim::service::run(bus.clone(), cfg.world_sim.clone(), stop_rx.clone());
@@ -132,7 +138,9 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
     let _ = stop_tx.send(true);
     let limit = Duration::from_secs_f64(cfg.shutdown_timeout_s);
     let node_report = match tokio::time::timeout(limit, node).await {
-        Ok(joined) => joined.context("compute-node task")?.context("compute-node")?,
+        Ok(joined) => joined
+            .context("compute-node task")?
+            .context("compute-node")?,
         Err(_) => bail!("compute-node did not stop within {limit:?}"),
     };
     let mut agent_reports = Vec::new();

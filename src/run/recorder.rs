@@ -48,14 +48,19 @@ impl Recorder {
             }
             Message::TruthUgv(g) => {
                 // World-sim publishes the UAV first at every stamp: pair samples of one time.
-                if let Some((t_ns, xy, vxy)) = self.last_uav {
-                    if t_ns == g.stamp_ns {
-                        let (transient, min_speed) = (self.transient_s, self.min_speed_mps);
-                        self.per_robot
-                            .entry(g.robot.to_string())
-                            .or_insert_with(|| ChaseMetrics::new(transient, min_speed))
-                            .add(t_ns as f64 * 1e-9, xy, vxy, [g.state[0], g.state[1], g.state[2]]);
-                    }
+                if let Some((t_ns, xy, vxy)) = self.last_uav
+                    && t_ns == g.stamp_ns
+                {
+                    let (transient, min_speed) = (self.transient_s, self.min_speed_mps);
+                    self.per_robot
+                        .entry(g.robot.to_string())
+                        .or_insert_with(|| ChaseMetrics::new(transient, min_speed))
+                        .add(
+                            t_ns as f64 * 1e-9,
+                            xy,
+                            vxy,
+                            [g.state[0], g.state[1], g.state[2]],
+                        );
                 }
             }
             _ => {}
@@ -63,6 +68,9 @@ impl Recorder {
     }
 
     pub fn scores(&self) -> BTreeMap<String, ChaseScore> {
-        self.per_robot.iter().map(|(k, m)| (k.clone(), m.score())).collect()
+        self.per_robot
+            .iter()
+            .map(|(k, m)| (k.clone(), m.score()))
+            .collect()
     }
 }

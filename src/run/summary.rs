@@ -42,7 +42,10 @@ pub struct RunSummary {
     pub compute_node: NodeReport,
 }
 
-fn pooled_rms(scores: &BTreeMap<String, ChaseScore>, pick: impl Fn(&ChaseScore) -> (f64, u64)) -> f64 {
+fn pooled_rms(
+    scores: &BTreeMap<String, ChaseScore>,
+    pick: impl Fn(&ChaseScore) -> (f64, u64),
+) -> f64 {
     let (mut sum, mut n) = (0.0, 0u64);
     for s in scores.values() {
         let (rms, k) = pick(s);
@@ -51,7 +54,11 @@ fn pooled_rms(scores: &BTreeMap<String, ChaseScore>, pick: impl Fn(&ChaseScore) 
             n += k;
         }
     }
-    if n == 0 { f64::NAN } else { (sum / n as f64).sqrt() }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (sum / n as f64).sqrt()
+    }
 }
 
 impl RunSummary {
@@ -74,8 +81,13 @@ impl RunSummary {
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
             position_error_rms_m: pooled_rms(&scores, |s| (s.position_error_rms_m, s.samples)),
-            position_error_max_m: scores.values().map(|s| s.position_error_max_m).fold(0.0, f64::max),
-            heading_error_rms_rad: pooled_rms(&scores, |s| (s.heading_error_rms_rad, s.heading_samples)),
+            position_error_max_m: scores
+                .values()
+                .map(|s| s.position_error_max_m)
+                .fold(0.0, f64::max),
+            heading_error_rms_rad: pooled_rms(&scores, |s| {
+                (s.heading_error_rms_rad, s.heading_samples)
+            }),
             transient_s: cfg.transient_s,
             missed_deadlines: world.missed_deadlines_total + sum(|a| a.missed_deadlines),
             steps: world.steps,
@@ -97,27 +109,63 @@ impl RunSummary {
     /// A human-readable table.
     pub fn table(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "atoc run: scenario {}, N = {}, placement {}", self.scenario, self.horizon, self.placement);
-        let _ = writeln!(s, "  sim time            {:>10.2} s in {:.2} s wall ({:.3} ms per period, {:.0}x real time)",
-            self.sim_time_s, self.wall_time_s, self.wall_ms_per_period, self.sim_time_s / self.wall_time_s.max(1e-9));
-        let _ = writeln!(s, "  position error RMS  {:>10.4} m (max {:.4} m, after {} s)", self.position_error_rms_m, self.position_error_max_m, self.transient_s);
-        let _ = writeln!(s, "  heading error RMS   {:>10.4} rad (mod pi)", self.heading_error_rms_rad);
+        let _ = writeln!(
+            s,
+            "atoc run: scenario {}, N = {}, placement {}",
+            self.scenario, self.horizon, self.placement
+        );
+        let _ = writeln!(
+            s,
+            "  sim time            {:>10.2} s in {:.2} s wall ({:.3} ms per period, {:.0}x real time)",
+            self.sim_time_s,
+            self.wall_time_s,
+            self.wall_ms_per_period,
+            self.sim_time_s / self.wall_time_s.max(1e-9)
+        );
+        let _ = writeln!(
+            s,
+            "  position error RMS  {:>10.4} m (max {:.4} m, after {} s)",
+            self.position_error_rms_m, self.position_error_max_m, self.transient_s
+        );
+        let _ = writeln!(
+            s,
+            "  heading error RMS   {:>10.4} rad (mod pi)",
+            self.heading_error_rms_rad
+        );
         let _ = writeln!(s, "  steps               {:>10}", self.steps);
         let _ = writeln!(s, "  missed deadlines    {:>10}", self.missed_deadlines);
-        let _ = writeln!(s, "  solves local/remote {:>10} / {}", self.local_solves, self.remote_solves);
-        let _ = writeln!(s, "  fallbacks / held    {:>10} / {}", self.fallbacks, self.held_previous);
+        let _ = writeln!(
+            s,
+            "  solves local/remote {:>10} / {}",
+            self.local_solves, self.remote_solves
+        );
+        let _ = writeln!(
+            s,
+            "  fallbacks / held    {:>10} / {}",
+            self.fallbacks, self.held_previous
+        );
         let _ = writeln!(s, "  rejected messages   {:>10}", self.rejected_messages);
         for a in &self.agents {
             for t in &a.local_solve_ms {
-                let _ = writeln!(s, "  {} local  N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms);
+                let _ = writeln!(
+                    s,
+                    "  {} local  N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms
+                );
             }
             for t in &a.remote_solve_ms {
-                let _ = writeln!(s, "  {} remote N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms);
+                let _ = writeln!(
+                    s,
+                    "  {} remote N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+                    a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms
+                );
             }
             if let Some(o) = &a.remote_overhead_us {
-                let _ = writeln!(s, "  {} remote overhead (round trip - solve): {o:?}", a.robot);
+                let _ = writeln!(
+                    s,
+                    "  {} remote overhead (round trip - solve): {o:?}",
+                    a.robot
+                );
             }
         }
         s

@@ -190,6 +190,8 @@ impl<T: Send + 'static> Pool<T> {
 
     /// Enqueues `job`, or hands it back at once if `capacity` jobs are already waiting (or
     /// the pool is closed). A refusal is counted as a `Busy` reply.
+    // The large `Err` is the caller's own job handed back to be answered, not an error object.
+    #[allow(clippy::result_large_err)]
     pub fn try_submit(&self, job: Job<T>) -> Result<(), Busy<T>> {
         let mut q = self.shared.lock();
         if q.closed || q.jobs.len() >= self.shared.capacity {
@@ -207,7 +209,12 @@ impl<T: Send + 'static> Pool<T> {
     /// The intake of one raw request (the Zenoh callback): decode, check, enqueue; answers
     /// `Rejected` or `Busy` at once through the reply callback, never solves.
     pub fn offer(&self, ctx: T, payload: Option<&[u8]>, encoding: Option<&str>, received: Instant) {
-        match parse_request(payload, encoding, self.shared.format, self.shared.max_horizon) {
+        match parse_request(
+            payload,
+            encoding,
+            self.shared.format,
+            self.shared.max_horizon,
+        ) {
             Err(r) => self
                 .shared
                 .send_rejected(ctx, r.format, r.request_id, r.reason),
@@ -280,11 +287,7 @@ impl<T: Send + 'static> Pool<T> {
             rejected: Counters::get(&c.rejected),
             expired: Counters::get(&c.expired),
             solver_errors: Counters::get(&c.solver_errors),
-            per_horizon: s
-                .times
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .snapshot(),
+            per_horizon: s.times.lock().unwrap_or_else(|p| p.into_inner()).snapshot(),
         }
     }
 

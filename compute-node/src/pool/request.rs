@@ -63,12 +63,19 @@ pub fn parse_request(
         }
     };
     if let Err(e) = req.validate() {
-        return Err(refuse(req.request_id, format!("invalid request: {e}"), format));
+        return Err(refuse(
+            req.request_id,
+            format!("invalid request: {e}"),
+            format,
+        ));
     }
     if usize::from(req.horizon) > max_horizon {
         return Err(refuse(
             req.request_id,
-            format!("horizon {} above this node's maximum {max_horizon}", req.horizon),
+            format!(
+                "horizon {} above this node's maximum {max_horizon}",
+                req.horizon
+            ),
             format,
         ));
     }

@@ -102,7 +102,12 @@ fn process<T>(shared: &Shared<T>, solver: &mut NmpcSolver, clock: &MonotonicCloc
         && solution.inputs.iter().all(|v| v.is_finite()))
     {
         Counters::bump(&shared.counters.solver_errors);
-        shared.send_rejected(ctx, format, id, "solver returned a non-finite result".into());
+        shared.send_rejected(
+            ctx,
+            format,
+            id,
+            "solver returned a non-finite result".into(),
+        );
         return;
     }
     shared
