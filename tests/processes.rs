@@ -108,6 +108,29 @@ fn chase_across_processes_through_a_router() {
             .await
             .unwrap();
 
+        // The agent refreshes its list of live nodes every second: let it see the node
+        // before the chase starts, or it would (rightly) solve onboard.
+        let seen = async {
+            loop {
+                let nodes = bus
+                    .live(atoc_protocol::Role::ComputeNode, Duration::from_millis(500))
+                    .await
+                    .unwrap();
+                let agents = bus
+                    .live(atoc_protocol::Role::Agent, Duration::from_millis(500))
+                    .await
+                    .unwrap();
+                if !nodes.is_empty() && !agents.is_empty() {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        };
+        tokio::time::timeout(Duration::from_secs(30), seen)
+            .await
+            .expect("services came up");
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+
         // The world starts last: it waits for the agent's and the node's liveliness.
         let mut world = Command::new(bin("world-sim"))
             .args(client)

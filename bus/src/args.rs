@@ -45,4 +45,7 @@ pub struct ZenohArgs {
     /// Any other zenoh setting, as KEY=JSON5 (e.g. `transport/unicast/lowlatency=true`).
     #[arg(long = "zenoh-set", value_name = "KEY=JSON5")]
     pub set: Vec<String>,
+    /// No default listener (in-process sessions); explicit `listen` endpoints still apply.
+    #[arg(skip)]
+    pub isolated: bool,
 }

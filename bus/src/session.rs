@@ -36,6 +36,10 @@ impl ZenohArgs {
         };
         let mode = self.mode.unwrap_or(ZenohMode::Peer);
         set(&mut cfg, "mode", &format!("\"{}\"", mode.as_str()))?;
+        if self.isolated {
+            // A peer listens on an ephemeral TCP port by default; an isolated session must not.
+            set(&mut cfg, "listen/endpoints", "[]")?;
+        }
         if !self.connect.is_empty() {
             set(&mut cfg, "connect/endpoints", &json_list(&self.connect))?;
         }
@@ -70,8 +74,7 @@ impl ZenohArgs {
     pub fn in_process() -> Self {
         Self {
             mode: Some(ZenohMode::Peer),
-            // A peer listens on an ephemeral TCP port by default; nothing must leave the process.
-            set: vec!["listen/endpoints=[]".to_string()],
+            isolated: true,
             ..Self::default()
         }
     }

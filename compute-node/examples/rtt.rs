@@ -9,7 +9,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use atoc_bus::{Bus, ZenohArgs};
+use atoc_bus::{Bus, ZenohArgs, ZenohMode};
 use atoc_compute_node::{ServiceConfig, run};
 use atoc_protocol::{Id, Keys, Message, Role, SolveOutcome, SolveRequest, WireFormat};
 use zenoh::query::ConsolidationMode;
@@ -139,24 +139,20 @@ async fn main() -> anyhow::Result<()> {
 
     // Loopback TCP: two peers, the node listening, the client connecting.
     let endpoint = format!("tcp/127.0.0.1:{port}");
+    // Not `..ZenohArgs::in_process()`: its `listen/endpoints=[]` override would win.
     let node_args = ZenohArgs {
+        mode: Some(ZenohMode::Peer),
         listen: vec![endpoint.clone()],
-        ..ZenohArgs::in_process()
+        ..ZenohArgs::default()
     };
     let client_args = ZenohArgs {
+        mode: Some(ZenohMode::Peer),
         connect: vec![endpoint],
-        ..ZenohArgs::in_process()
+        set: vec!["listen/endpoints=[]".into()],
+        ..ZenohArgs::default()
     };
     let s_node = atoc_bus::open(node_args.to_zenoh_config()?).await?;
     let s_client = atoc_bus::open(client_args.to_zenoh_config()?).await?;
-    eprintln!(
-        "client cfg connect {:?}",
-        client_args.to_zenoh_config()?.get_json("connect")
-    );
-    eprintln!(
-        "node cfg listen {:?}",
-        node_args.to_zenoh_config()?.get_json("listen")
-    );
     let t0 = Instant::now();
     while s_client.info().peers_zid().await.count() == 0 {
         if t0.elapsed() > Duration::from_secs(20) {

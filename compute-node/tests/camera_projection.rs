@@ -65,7 +65,9 @@ proptest! {
         let fc = ratio * fs;
         let f = Butterworth2::new(fc, fs).unwrap();
         let dc = f.response(0.0);
-        prop_assert!((dc.re - 1.0).abs() < 1e-12 && dc.im.abs() < 1e-12);
+        // Rounding in the coefficients is amplified as 1/ratio² at low cut-offs.
+        let dc_tol = 1e-14 / (ratio * ratio);
+        prop_assert!((dc.re - 1.0).abs() < dc_tol && dc.im.abs() < dc_tol);
         prop_assert!((f.response(fc).norm() - FRAC_1_SQRT_2).abs() < 1e-9);
         let k = (PI * ratio).tan();
         let q = (PI * fr).tan() / k;
