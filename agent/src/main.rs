@@ -2,15 +2,12 @@
 //! JSON on stdout when it stops (Ctrl-C or SIGTERM; a second signal exits at once).
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use anyhow::{Context, Result};
 use atoc_agent::{AgentConfig, PlacementMode};
 use atoc_bus::{Bus, ZenohArgs};
 use atoc_protocol::{Keys, WireFormat};
 use clap::Parser;
-use tokio::sync::watch;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -64,35 +61,9 @@ fn load_config(cli: &Cli) -> Result<AgentConfig> {
     Ok(cfg)
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Async-signal-safe: one atomic store; a second signal exits at once.
-extern "C" fn on_signal(_sig: libc::c_int) {
-    if STOP.swap(true, Ordering::SeqCst) {
-        // SAFETY: `_exit` is async-signal-safe.
-        unsafe { libc::_exit(130) };
-    }
-}
-
-/// SIGINT and SIGTERM set [`STOP`] (tokio's `signal` feature would rebuild zenoh's stack).
-fn install_signal_handlers() {
-    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-    // SAFETY: the handler only touches an atomic and calls `_exit`.
-    unsafe {
-        libc::signal(libc::SIGINT, handler);
-        libc::signal(libc::SIGTERM, handler);
-    }
-}
-
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    atoc_bus::binary::init_tracing();
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
     let keys = Keys::new(&cli.world).context("world id")?;
@@ -101,19 +72,7 @@ async fn main() -> Result<()> {
         .context("opening the zenoh session")?;
     let bus = Bus::new(session.clone(), keys, cli.format);
 
-    install_signal_handlers();
-    let (stop_tx, stop_rx) = watch::channel(false);
-    tokio::spawn(async move {
-        let mut every = tokio::time::interval(Duration::from_millis(50));
-        loop {
-            every.tick().await;
-            if STOP.load(Ordering::SeqCst) {
-                tracing::info!("signal: stopping");
-                let _ = stop_tx.send(true);
-                return;
-            }
-        }
-    });
+    let stop_rx = atoc_bus::binary::stop_on_signals();
 
     let report = atoc_agent::run(bus, cfg, stop_rx).await.context("agent")?;
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -121,9 +121,7 @@ async fn wait_live(client: &Bus, node: &Id) -> anyhow::Result<()> {
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .init();
+    atoc_bus::binary::init_tracing();
     let args: Vec<String> = std::env::args().collect();
     let samples: usize = args.get(1).map_or(Ok(500), |s| s.parse())?;
     let horizon: u16 = args.get(2).map_or(Ok(10), |s| s.parse())?;

@@ -7,7 +7,6 @@ use atoc_bus::{Bus, ZenohArgs};
 use atoc_compute_node::{ServiceConfig, run};
 use atoc_protocol::{Id, Keys, WireFormat};
 use clap::{Parser, ValueEnum};
-use tracing_subscriber::EnvFilter;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Format {
@@ -77,9 +76,7 @@ fn load_config(cli: &Cli) -> anyhow::Result<ServiceConfig> {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .init();
+    atoc_bus::binary::init_tracing();
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
     let keys = Keys::new(&cli.world).context("--world")?;
@@ -90,14 +87,7 @@ fn main() -> anyhow::Result<()> {
             .await
             .context("opening the zenoh session")?;
         let bus = Bus::new(session.clone(), keys, cli.format.into());
-        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-        tokio::spawn(async move {
-            match tokio::signal::ctrl_c().await {
-                Ok(()) => tracing::info!("Ctrl-C: stopping"),
-                Err(e) => tracing::error!(error = %e, "cannot wait for Ctrl-C; stopping"),
-            }
-            let _ = stop_tx.send(true);
-        });
+        let stop_rx = atoc_bus::binary::stop_on_signals();
         let report = run(bus, cfg, stop_rx).await.context("compute node")?;
         session
             .close()

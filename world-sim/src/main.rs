@@ -8,7 +8,6 @@ use atoc_bus::{Bus, ZenohArgs};
 use atoc_protocol::{Keys, WireFormat};
 use atoc_world_sim::service::{self, ClockMode, ServiceConfig};
 use clap::Parser;
-use tokio::sync::watch;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -89,13 +88,7 @@ fn load_config(cli: &Cli) -> Result<ServiceConfig> {
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    atoc_bus::binary::init_tracing();
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
     let keys = Keys::new(&cfg.world.world_id).context("world id")?;
@@ -104,13 +97,7 @@ async fn main() -> Result<()> {
         .context("opening the zenoh session")?;
     let bus = Bus::new(session.clone(), keys, cli.format);
 
-    let (stop_tx, stop_rx) = watch::channel(false);
-    tokio::spawn(async move {
-        if tokio::signal::ctrl_c().await.is_ok() {
-            tracing::info!("Ctrl-C: stopping");
-            let _ = stop_tx.send(true);
-        }
-    });
+    let stop_rx = atoc_bus::binary::stop_on_signals();
 
     let report = service::run(bus, cfg, stop_rx).await.context("world-sim")?;
     println!("{}", serde_json::to_string_pretty(&report)?);

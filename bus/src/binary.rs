@@ -1,0 +1,49 @@
+//! What every service binary does around its library's `run`: logging and a stop signal.
+//! Kept here so the binaries stay thin and alike.
+
+use tokio::sync::watch;
+
+/// Logs to stderr (stdout carries the final report), filtered by `RUST_LOG`, default info.
+/// Call once, from `main`.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// A shutdown flag raised by SIGINT (Ctrl-C) or SIGTERM (`docker stop`). Needs a tokio
+/// runtime. A second signal is left to the default handler only after the first was seen.
+pub fn stop_on_signals() -> watch::Receiver<bool> {
+    let (tx, rx) = watch::channel(false);
+    tokio::spawn(async move {
+        let wait_term = async {
+            #[cfg(unix)]
+            {
+                use tokio::signal::unix::{SignalKind, signal};
+                match signal(SignalKind::terminate()) {
+                    Ok(mut s) => {
+                        s.recv().await;
+                    }
+                    Err(_) => std::future::pending::<()>().await,
+                }
+            }
+            #[cfg(not(unix))]
+            std::future::pending::<()>().await
+        };
+        tokio::select! {
+            r = tokio::signal::ctrl_c() => {
+                if let Err(e) = r {
+                    tracing::error!(error = %e, "cannot wait for Ctrl-C");
+                    return;
+                }
+                tracing::info!("SIGINT: stopping");
+            }
+            () = wait_term => tracing::info!("SIGTERM: stopping"),
+        }
+        let _ = tx.send(true);
+    });
+    rx
+}
