@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use atoc_agent::{AgentConfig, PlacementMode};
-use atoc_bus::{Bus, ZenohArgs};
-use atoc_protocol::{Keys, WireFormat};
+use atoc_bus::ZenohArgs;
+use atoc_protocol::WireFormat;
 use clap::Parser;
 
 #[derive(Debug, Parser)]
@@ -66,20 +66,17 @@ async fn main() -> Result<()> {
     atoc_bus::binary::init_tracing();
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
-    let keys = Keys::new(&cli.world).context("world id")?;
-    let session = atoc_bus::open(cli.zenoh.to_zenoh_config().context("zenoh config")?)
+    let bus = atoc_bus::binary::open_bus(&cli.zenoh, &cli.world, cli.format)
         .await
         .context("opening the zenoh session")?;
-    let bus = Bus::new(session.clone(), keys, cli.format);
-
     let stop_rx = atoc_bus::binary::stop_on_signals();
 
-    let report = atoc_agent::run(bus, cfg, stop_rx).await.context("agent")?;
-    println!("{}", serde_json::to_string_pretty(&report)?);
-    session
-        .close()
+    let report = atoc_agent::run(bus.clone(), cfg, stop_rx)
         .await
-        .map_err(anyhow::Error::from_boxed)
+        .context("agent")?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    atoc_bus::binary::close_bus(&bus)
+        .await
         .context("closing the zenoh session")?;
     Ok(())
 }

@@ -47,3 +47,29 @@ pub fn stop_on_signals() -> watch::Receiver<bool> {
     });
     rx
 }
+
+/// Open the session the arguments describe and wrap it as the world's bus.
+pub async fn open_bus(
+    zenoh: &crate::ZenohArgs,
+    world: &str,
+    format: atoc_protocol::WireFormat,
+) -> Result<crate::Bus, crate::BusError> {
+    let keys = atoc_protocol::Keys::new(world).map_err(|e| crate::BusError::Config {
+        key: "world".into(),
+        reason: e.to_string(),
+    })?;
+    let session = crate::open(zenoh.to_zenoh_config()?).await?;
+    Ok(crate::Bus::new(session, keys, format))
+}
+
+/// Close the bus's session (flushes what is queued), failing after [`crate::session::OPEN_TIMEOUT`].
+pub async fn close_bus(bus: &crate::Bus) -> Result<(), crate::BusError> {
+    match tokio::time::timeout(crate::session::OPEN_TIMEOUT, bus.session().close()).await {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(crate::BusError::Zenoh(e.to_string())),
+        Err(_) => Err(crate::BusError::Timeout {
+            what: "closing the zenoh session",
+            after: crate::session::OPEN_TIMEOUT,
+        }),
+    }
+}

@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use atoc_bus::{Bus, ZenohArgs};
-use atoc_protocol::{Keys, WireFormat};
+use atoc_bus::ZenohArgs;
+use atoc_protocol::WireFormat;
 use atoc_world_sim::service::{self, ClockMode, ServiceConfig};
 use clap::Parser;
 
@@ -91,20 +91,17 @@ async fn main() -> Result<()> {
     atoc_bus::binary::init_tracing();
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
-    let keys = Keys::new(&cfg.world.world_id).context("world id")?;
-    let session = atoc_bus::open(cli.zenoh.to_zenoh_config().context("zenoh config")?)
+    let bus = atoc_bus::binary::open_bus(&cli.zenoh, &cfg.world.world_id, cli.format)
         .await
         .context("opening the zenoh session")?;
-    let bus = Bus::new(session.clone(), keys, cli.format);
-
     let stop_rx = atoc_bus::binary::stop_on_signals();
 
-    let report = service::run(bus, cfg, stop_rx).await.context("world-sim")?;
-    println!("{}", serde_json::to_string_pretty(&report)?);
-    session
-        .close()
+    let report = service::run(bus.clone(), cfg, stop_rx)
         .await
-        .map_err(anyhow::Error::from_boxed)
+        .context("world-sim")?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    atoc_bus::binary::close_bus(&bus)
+        .await
         .context("closing the zenoh session")?;
     Ok(())
 }
