@@ -20,3 +20,24 @@ pub enum CameraError {
     #[error("innovation covariance is not positive definite")]
     NotPositiveDefinite,
 }
+
+/// The entry check both filters run before touching their state: a finite time, measurement
+/// and measurement covariance; `what_z` and `what_r` name the last two in the error.
+pub(crate) fn check_measurement<const N: usize>(
+    t_s: f64,
+    z: &nalgebra::SVector<f64, N>,
+    r: &nalgebra::SMatrix<f64, N, N>,
+    what_z: &'static str,
+    what_r: &'static str,
+) -> Result<(), CameraError> {
+    if !t_s.is_finite() {
+        return Err(CameraError::NonFinite { what: "time" });
+    }
+    if !z.iter().all(|v| v.is_finite()) {
+        return Err(CameraError::NonFinite { what: what_z });
+    }
+    if !r.iter().all(|v| v.is_finite()) {
+        return Err(CameraError::NonFinite { what: what_r });
+    }
+    Ok(())
+}

@@ -18,7 +18,7 @@
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
 
 use super::config::UavFilterConfig;
-use super::error::CameraError;
+use super::error::{CameraError, check_measurement};
 
 /// 3-D constant-velocity Kalman filter (the "EKF" of chapter 4 for the target).
 #[derive(Debug, Clone)]
@@ -87,19 +87,13 @@ impl UavEkf {
         z: &Vector3<f64>,
         r: &Matrix3<f64>,
     ) -> Result<(), CameraError> {
-        if !t_s.is_finite() {
-            return Err(CameraError::NonFinite { what: "time" });
-        }
-        if !z.iter().all(|v| v.is_finite()) {
-            return Err(CameraError::NonFinite {
-                what: "UAV position measurement",
-            });
-        }
-        if !r.iter().all(|v| v.is_finite()) {
-            return Err(CameraError::NonFinite {
-                what: "UAV measurement covariance",
-            });
-        }
+        check_measurement(
+            t_s,
+            z,
+            r,
+            "UAV position measurement",
+            "UAV measurement covariance",
+        )?;
         let Some((last_s, x, p)) = self.state else {
             if r.cholesky().is_none() {
                 return Err(CameraError::NotPositiveDefinite);

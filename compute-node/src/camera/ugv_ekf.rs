@@ -34,7 +34,7 @@ use nalgebra::{Matrix3, Matrix3x5, Matrix5, Vector2, Vector3, Vector5};
 
 use super::angle::wrap_pi;
 use super::config::UgvFilterConfig;
-use super::error::CameraError;
+use super::error::{CameraError, check_measurement};
 
 /// `sinc(u) = sin(u)/u` and its derivative, with series near 0.
 #[inline]
@@ -150,19 +150,13 @@ impl UgvEkf {
         z: &Vector3<f64>,
         r: &Matrix3<f64>,
     ) -> Result<(), CameraError> {
-        if !t_s.is_finite() {
-            return Err(CameraError::NonFinite { what: "time" });
-        }
-        if !z.iter().all(|v| v.is_finite()) {
-            return Err(CameraError::NonFinite {
-                what: "UGV pose measurement",
-            });
-        }
-        if !r.iter().all(|v| v.is_finite()) {
-            return Err(CameraError::NonFinite {
-                what: "UGV measurement covariance",
-            });
-        }
+        check_measurement(
+            t_s,
+            z,
+            r,
+            "UGV pose measurement",
+            "UGV measurement covariance",
+        )?;
         let Some((last_s, x, p)) = self.state else {
             if r.cholesky().is_none() {
                 return Err(CameraError::NotPositiveDefinite);
