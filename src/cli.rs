@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench_cmd, router_cmd, run, solve_cmd};
+use crate::{bench_cmd, evaluate, router_cmd, run, solve_cmd, train};
 
 #[derive(Parser, Debug)]
 #[command(name = "atoc", version, about = "Agent-Target Optimized Coordination")]
@@ -28,6 +28,10 @@ pub enum Cmd {
     Run(run::RunArgs),
     /// A Zenoh router for deployments across processes and hosts.
     Router(router_cmd::RouterArgs),
+    /// Train the GP allocator: dataset (Algorithms 2, 3), 12 GPs, model file, validation.
+    Train(train::TrainArgs),
+    /// The GP allocator against always-N_max and the oracle: regret, time saved, tracking.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -41,5 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Bench(cmd) => bench_cmd::run(&cmd),
         Cmd::Router(args) => router_cmd::run(args),
         Cmd::Run(args) => run::run(args),
+        Cmd::Train(args) => train::run(&args),
+        Cmd::Evaluate(args) => evaluate::run(&args),
     }
 }

@@ -1,5 +1,6 @@
 //! [`AgentConfig`]: the agent's TOML (serde, unknown fields refused, documented defaults).
 
+use atoc_allocator::select::SelectionWeights;
 use atoc_control::{DdrParams, ObserverConfig};
 use atoc_nmpc::NmpcConfig;
 use atoc_protocol::Id;
@@ -75,20 +76,80 @@ pub enum ClockMode {
     Realtime,
 }
 
-/// The fixed policy used until the GP allocator lands.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Which policy chooses N and the placement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// `horizon` and `placement`, every period.
+    Fixed,
+    /// The GP allocator of 7.2.1 (`[policy.allocator]`).
+    Allocator,
+}
+
+/// Which choice the allocator applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AllocatorApply {
+    /// Its own (the GP predictions).
+    Allocator,
+    /// The oracle's: every horizon solved for real, then eq. 7.2.1 on the actual values.
+    Oracle,
+}
+
+/// The GP allocator (thesis 7.2, Table 8.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AllocatorConfig {
+    /// Model file written by `atoc train`.
+    pub model: String,
+    /// C_u, c_T, c_ext, T_ext and the time unit τ of eq. 7.2.1 (defaults: Table 8.4, T_ext =
+    /// T_s/2; see `atoc_allocator::select`).
+    pub weights: SelectionWeights,
+    /// τ = the model's mean N_max solve time in its training data (overrides
+    /// `weights.time_scale_s`). The thesis's Matlab N = 100 solves took about a second, its
+    /// time unit, so `c_T T²` weighed about `c_T` for N_max against the input term; measuring
+    /// times in this system's N_max time keeps that balance on any processor.
+    pub time_scale_from_model: bool,
+    /// Placement of a choice whose predicted onboard time reaches T_ext.
+    pub remote_placement: PlacementMode,
+    /// Also solve every horizon each period and score the choice against the oracle.
+    pub audit: bool,
+    pub apply: AllocatorApply,
+}
+
+impl Default for AllocatorConfig {
+    fn default() -> Self {
+        Self {
+            model: "allocator-model.json".into(),
+            weights: SelectionWeights::default(),
+            time_scale_from_model: true,
+            remote_placement: PlacementMode::RemoteWithFallback,
+            audit: false,
+            apply: AllocatorApply::Allocator,
+        }
+    }
+}
+
+/// The policy: fixed, or the GP allocator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PolicyConfig {
-    /// Horizon N (default 30, one of the thesis set 7.1.1).
+    pub kind: PolicyKind,
+    /// Horizon N of the fixed policy, and the allocator's fallback when it cannot predict
+    /// (default 30, one of the thesis set 7.1.1).
     pub horizon: usize,
+    /// Placement of the fixed policy.
     pub placement: PlacementMode,
+    pub allocator: AllocatorConfig,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
         Self {
+            kind: PolicyKind::Fixed,
             horizon: 30,
             placement: PlacementMode::Local,
+            allocator: AllocatorConfig::default(),
         }
     }
 }
@@ -278,6 +339,16 @@ impl AgentConfig {
                 field: "policy.horizon",
                 reason: format!("{n} is outside 1..={}", self.nmpc.max_horizon),
             });
+        }
+        if self.policy.kind == PolicyKind::Allocator {
+            self.policy
+                .allocator
+                .weights
+                .validate()
+                .map_err(|e| ConfigError::Invalid {
+                    field: "policy.allocator.weights",
+                    reason: e.to_string(),
+                })?;
         }
         self.nmpc.validate().map_err(ConfigError::Nmpc)?;
         if !self.ddr.is_valid() {

@@ -6,7 +6,7 @@
 //!    (A.1.15) on the encoder angles, driven by the set-points really in force
 //!    ([`estimate`]);
 //! 2. asks its [`Policy`] for the horizon N and the placement (onboard, remote, remote with
-//!    fallback). [`FixedPolicy`] serves until the GP allocator of 7.2.1 plugs in;
+//!    fallback): the GP allocator of 7.2.1 ([`AllocatorPolicy`]) or a [`FixedPolicy`];
 //! 3. predicts both states to the time the command will apply, `t_k + d̂` (delay
 //!    compensation, [`delay`]), and solves the NMPC of 6.3.6 from there: onboard, or on the
 //!    least loaded live compute node with a deadline ([`remote`]), falling back onboard;
@@ -28,6 +28,7 @@
 //!
 //! The pure logic is [`AgentCore`] (no zenoh, testable alone); [`run`] is the zenoh loop.
 
+pub mod allocator;
 pub mod config;
 pub mod delay;
 pub mod error;
@@ -38,7 +39,11 @@ pub mod report;
 pub mod service;
 pub mod step;
 
-pub use config::{AgentConfig, ClockMode, ModeledTiming, PlacementMode, PolicyConfig, TimingMode};
+pub use allocator::{AllocatorPolicy, AllocatorReport, AuditReport};
+pub use config::{
+    AgentConfig, AllocatorApply, AllocatorConfig, ClockMode, ModeledTiming, PlacementMode,
+    PolicyConfig, PolicyKind, TimingMode,
+};
 pub use delay::{DelayEstimator, Site, TimingModel};
 pub use error::{AgentError, ConfigError, InputError, ReplyError};
 pub use estimate::{CommandSchedule, Estimator};

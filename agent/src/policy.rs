@@ -2,60 +2,17 @@
 //!
 //! The thesis's allocator (7.2.1) predicts, per candidate N, the first input and the compute
 //! time with Gaussian processes on the features `[‖e_d‖, e_a, ω_r, ω_l, v_t, ω_t]` and picks
-//! `argmin (u_i − ũ)ᵀ C_u (u_i − ũ) + c_T T_i² + J_ext`. It plugs in as a [`Policy`]; until
-//! then [`FixedPolicy`] gives a configured N and placement.
+//! `argmin (u_i − ũ)ᵀ C_u (u_i − ũ) + c_T T_i² + J_ext`. It plugs in as a [`Policy`]
+//! ([`crate::allocator::AllocatorPolicy`]);
+//! [`FixedPolicy`] gives a configured N and placement instead.
 
+pub use atoc_allocator::Features;
 use atoc_control::DdrState;
-use atoc_control::ddr::idx;
 use atoc_nmpc::TargetState;
 use atoc_protocol::HorizonPrediction;
 
-use crate::config::{PlacementMode, PolicyConfig};
+use crate::config::{PlacementMode, PolicyConfig, PolicyKind};
 use crate::delay::{DelayEstimator, Site};
-
-/// The allocator's inputs of 7.2 (1288–1291, Figure 7.11), from ξ̃ and ξ̃_t.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Features {
-    /// ‖e_d‖ = ‖p_t − p‖ \[m\] (the GP of 7.1 takes its square: [`Features::distance_sq_m2`]).
-    pub distance_m: f64,
-    /// e_a = 1 − cos²(θ_t − θ) (6.3.3): 0 when aligned either way (5.1.5b).
-    pub alignment: f64,
-    pub omega_r_radps: f64,
-    pub omega_l_radps: f64,
-    pub v_t_mps: f64,
-    pub omega_t_radps: f64,
-}
-
-impl Features {
-    pub fn new(agent: &DdrState, target: &TargetState) -> Self {
-        let (dx, dy) = (target.x_m - agent[idx::X], target.y_m - agent[idx::Y]);
-        let c = (target.theta_rad - agent[idx::THETA]).cos();
-        Self {
-            distance_m: dx.hypot(dy),
-            alignment: 1.0 - c * c,
-            omega_r_radps: agent[idx::OMEGA_R],
-            omega_l_radps: agent[idx::OMEGA_L],
-            v_t_mps: target.v_mps,
-            omega_t_radps: target.omega_radps,
-        }
-    }
-
-    pub fn distance_sq_m2(&self) -> f64 {
-        self.distance_m * self.distance_m
-    }
-
-    /// `[‖e_d‖², e_a, ω_r, ω_l, v_t, ω_t]`, the GP input order of 7.1.
-    pub fn gp_input(&self) -> [f64; 6] {
-        [
-            self.distance_sq_m2(),
-            self.alignment,
-            self.omega_r_radps,
-            self.omega_l_radps,
-            self.v_t_mps,
-            self.omega_t_radps,
-        ]
-    }
-}
 
 /// What a policy sees: the estimate at t_k (before delay compensation, which depends on the
 /// choice) and what the agent knows of its sites.
@@ -96,6 +53,20 @@ pub struct Choice {
 /// Chooses N and the placement each period (called only once ξ̃ and ξ̃_t exist).
 pub trait Policy: Send {
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice;
+
+    /// What the GP allocator did (its choices and, when audited, the oracle's score).
+    fn allocator_report(&self) -> Option<crate::allocator::AllocatorReport> {
+        None
+    }
+}
+
+/// The policy the configuration names: [`FixedPolicy`], or the GP allocator reading its
+/// model file.
+pub fn from_config(cfg: &crate::AgentConfig) -> Result<Box<dyn Policy>, crate::ConfigError> {
+    Ok(match cfg.policy.kind {
+        PolicyKind::Fixed => Box::new(FixedPolicy::from(&cfg.policy)),
+        PolicyKind::Allocator => Box::new(crate::allocator::AllocatorPolicy::from_config(cfg)?),
+    })
 }
 
 /// A constant N and placement.

@@ -7,6 +7,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::allocator::AllocatorReport;
 use crate::remote::FallbackReason;
 
 /// All samples of one quantity (kept to compute exact percentiles at the end).
@@ -211,6 +212,9 @@ pub struct AgentReport {
     pub remote_overhead_us: Option<OverheadStats>,
     pub stale_inputs: StaleCounts,
     pub bad_inputs: BadInputCounts,
+    /// The GP allocator's choices and audit (absent with the fixed policy).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub allocator: Option<AllocatorReport>,
 }
 
 /// Solve-time samples per horizon.

@@ -17,7 +17,7 @@ use tokio::sync::watch;
 
 use crate::config::{AgentConfig, ClockMode, TimingMode};
 use crate::error::AgentError;
-use crate::policy::{FixedPolicy, Policy};
+use crate::policy::Policy;
 use crate::remote::{self, NodeDirectory, RemoteAttempt};
 use crate::report::AgentReport;
 use crate::step::AgentCore;
@@ -90,7 +90,7 @@ pub async fn run(
     cfg: AgentConfig,
     shutdown: watch::Receiver<bool>,
 ) -> Result<AgentReport, AgentError> {
-    let policy = Box::new(FixedPolicy::from(&cfg.policy));
+    let policy = crate::policy::from_config(&cfg)?;
     run_with_policy(bus, cfg, policy, shutdown).await
 }
 

@@ -783,6 +783,7 @@ impl AgentCore {
         r.local_solve_ms = self.local_times.report();
         r.remote_solve_ms = self.remote_times.report();
         r.remote_overhead_us = crate::report::OverheadStats::from_samples(&self.overhead);
+        r.allocator = self.policy.allocator_report();
         r
     }
 }

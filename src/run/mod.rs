@@ -33,6 +33,15 @@ pub struct RunArgs {
     /// Write the summary as JSON to this file.
     #[arg(long)]
     pub summary_json: Option<PathBuf>,
+    /// Policy: fixed (horizon, placement) or allocator (the GP allocator of 7.2).
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// The allocator's model file (from `atoc train`); implies `--policy allocator`.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Score the allocator against the oracle each period (solves every horizon too).
+    #[arg(long)]
+    pub audit: bool,
     /// Horizon N of the fixed policy.
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -70,6 +79,17 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
         cfg.world_sim.clock = atoc_world_sim::ClockMode::Realtime;
         cfg.agent.clock = atoc_agent::config::ClockMode::Realtime;
     }
+    if let Some(p) = &args.policy {
+        cfg.agent.policy.kind = serde_json::from_value(serde_json::Value::String(p.clone()))
+            .with_context(|| format!("policy {p:?}: expected fixed or allocator"))?;
+    }
+    if let Some(m) = &args.model {
+        cfg.agent.policy.kind = atoc_agent::PolicyKind::Allocator;
+        cfg.agent.policy.allocator.model = m.display().to_string();
+    }
+    if args.audit {
+        cfg.agent.policy.allocator.audit = true;
+    }
     if let Some(n) = args.horizon {
         cfg.agent.policy.horizon = n;
     }
@@ -94,6 +114,13 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 
 /// Run the chase described by `cfg` to its end and return the summary.
 pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<RunSummary> {
+    // Built before anything runs, so a bad model file fails the run at once.
+    let mut policies = Vec::new();
+    for a in cfg.agents() {
+        let policy = atoc_agent::policy::from_config(&a)
+            .with_context(|| format!("agent {}: its policy", a.robot))?;
+        policies.push((a, policy));
+    }
     let session = atoc_bus::open(
         ZenohArgs::in_process()
             .to_zenoh_config()
@@ -114,10 +141,11 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
         stop_rx.clone(),
     ));
     let mut agents = Vec::new();
-    for a in cfg.agents() {
-        agents.push(tokio::spawn(atoc_agent::run(
+    for (a, policy) in policies {
+        agents.push(tokio::spawn(atoc_agent::run_with_policy(
             bus.clone(),
             a,
+            policy,
             stop_rx.clone(),
         )));
     }

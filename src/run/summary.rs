@@ -15,6 +15,9 @@ use crate::chase_metrics::ChaseScore;
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     pub scenario: String,
+    /// `fixed` or `allocator`.
+    pub policy: String,
+    /// The fixed policy's N (the allocator's fallback N).
     pub horizon: usize,
     pub placement: String,
     /// Planar distance UAV–robot after the transient, RMS over truth samples and robots [m].
@@ -75,6 +78,10 @@ impl RunSummary {
         let periods = world.steps.max(1) as f64;
         Self {
             scenario: world.scenario.clone(),
+            policy: serde_json::to_value(cfg.agent.policy.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
             horizon: cfg.agent.policy.horizon,
             placement: serde_json::to_value(cfg.agent.policy.placement)
                 .ok()
@@ -109,11 +116,19 @@ impl RunSummary {
     /// A human-readable table.
     pub fn table(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "atoc run: scenario {}, N = {}, placement {}",
-            self.scenario, self.horizon, self.placement
-        );
+        if self.policy == "allocator" {
+            let _ = writeln!(
+                s,
+                "atoc run: scenario {}, GP allocator (7.2.1)",
+                self.scenario
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "atoc run: scenario {}, N = {}, placement {}",
+                self.scenario, self.horizon, self.placement
+            );
+        }
         let _ = writeln!(
             s,
             "  sim time            {:>10.2} s in {:.2} s wall ({:.3} ms per period, {:.0}x real time)",
@@ -159,6 +174,31 @@ impl RunSummary {
                     "  {} remote N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
                     a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms
                 );
+            }
+            if let Some(r) = &a.allocator {
+                let choices: Vec<String> = r
+                    .choices
+                    .iter()
+                    .map(|(n, c)| format!("N={n}: {c}"))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "  {} allocator choices {} ({} external, {} prediction failures)",
+                    a.robot,
+                    choices.join(", "),
+                    r.external_choices,
+                    r.prediction_failures
+                );
+                if let Some(au) = &r.audit {
+                    let _ = writeln!(
+                        s,
+                        "  {} oracle audit: {} steps, agreement {:.1} %, regret {:.2} %",
+                        a.robot,
+                        au.steps,
+                        100.0 * au.agreements as f64 / au.steps.max(1) as f64,
+                        100.0 * au.regret_fraction
+                    );
+                }
             }
             if let Some(o) = &a.remote_overhead_us {
                 let _ = writeln!(

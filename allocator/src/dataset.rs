@@ -1,0 +1,112 @@
+//! Training samples for the allocator's GPs (7.1.1.2) and the dataset that holds them.
+
+use atoc_control::DdrParams;
+use atoc_nmpc::NmpcConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::generate::GeneratorConfig;
+
+/// Version of the dataset format (CSV metadata header and columns).
+pub const DATASET_VERSION: u32 = 1;
+
+/// Which algorithm produced a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Generator {
+    /// Algorithm 2: a random configuration, evolved for some steps under its own solutions.
+    Random,
+    /// Algorithm 3: around a point of a target trajectory, spread as Table 7.1.
+    Educated,
+}
+
+impl Generator {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Generator::Random => "random",
+            Generator::Educated => "educated",
+        }
+    }
+}
+
+/// Training or validation: assigned per group, so that an evolved episode (whose samples are
+/// strongly correlated) never sits on both sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Validation,
+}
+
+impl Split {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Validation => "validation",
+        }
+    }
+}
+
+/// One solve: the inputs the agent would see and what the NMPC returned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Episode (Algorithm 2) or trajectory point (Algorithm 3); the unit of the split.
+    pub group: u32,
+    pub generator: Generator,
+    pub split: Split,
+    /// Horizon N of the solve.
+    pub horizon: u16,
+    /// Step within the episode (Algorithm 2), or sample index at the point (Algorithm 3).
+    pub step: u32,
+    /// ξ (5.1.2 order: x, y, θ, i_r, ω_r, e_r, i_l, ω_l, e_l).
+    pub state: [f64; 9],
+    /// ξ_t, u_t: x_t, y_t, θ_t, v_t, ω_t.
+    pub target: [f64; 5],
+    /// [`crate::Features::gp_input`] of (state, target).
+    pub features: [f64; 6],
+    /// First input of the solution ω_d*(0) \[rad/s\].
+    pub omega_dr_radps: f64,
+    pub omega_dl_radps: f64,
+    /// Solve time on the agent's processor: measured × `cpu_factor` \[s\].
+    pub solve_time_s: f64,
+    /// Solver iterations and whether it converged (the status of the solve).
+    pub iterations: u32,
+    pub converged: bool,
+}
+
+/// What a dataset was generated with (the CSV's metadata header).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetMeta {
+    pub version: u32,
+    pub generator: GeneratorConfig,
+    pub nmpc: NmpcConfig,
+    pub ddr: DdrParams,
+    /// Onboard time = measured × this (the agent's `cpu_factor`).
+    pub cpu_factor: f64,
+    /// Free text: the machine, the tool version, the scenario of Algorithm 3.
+    pub notes: String,
+}
+
+/// Samples plus the metadata they were made with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    pub meta: DatasetMeta,
+    pub samples: Vec<Sample>,
+}
+
+impl Dataset {
+    /// Horizons present, ascending.
+    pub fn horizons(&self) -> Vec<u16> {
+        let mut h: Vec<u16> = self.samples.iter().map(|s| s.horizon).collect();
+        h.sort_unstable();
+        h.dedup();
+        h
+    }
+
+    /// The samples of one horizon and split, in dataset order.
+    pub fn select(&self, horizon: u16, split: Split) -> impl Iterator<Item = &Sample> {
+        self.samples
+            .iter()
+            .filter(move |s| s.horizon == horizon && s.split == split)
+    }
+}

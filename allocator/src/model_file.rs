@@ -1,0 +1,263 @@
+//! The model file the agent loads: the GP bank plus what it was trained for (horizons,
+//! features, the NMPC and robot it imitates, the CPU factor its times are scaled by).
+//!
+//! Format: one JSON object `{"version":1,"meta":{…},"bank":{…}}`, where `bank` is the
+//! [`GpBank::to_bytes`] JSON nested as a value (so it carries its own version too). Reading
+//! checks the file version first, then parses strictly (unknown fields and trailing bytes are
+//! errors), then checks that the bank matches the metadata.
+
+use atoc_control::DdrParams;
+use atoc_gp::{GpBank, GpKey, GpOutput, PredictWorkspace};
+use atoc_nmpc::NmpcConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{Dataset, Split};
+use crate::error::AllocatorError;
+use crate::features::FEATURE_NAMES;
+use crate::fit::FEATURE_DIM;
+use crate::select::Candidate;
+
+/// Version of the model file written by [`AllocatorModel::to_bytes`].
+pub const MODEL_FILE_VERSION: u32 = 1;
+
+/// What the bank was trained for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelMeta {
+    /// Candidate horizons, strictly ascending.
+    pub horizons: Vec<u16>,
+    /// GP input order; must equal [`FEATURE_NAMES`].
+    pub feature_names: Vec<String>,
+    /// Predicted times are onboard times: measured × this.
+    pub cpu_factor: f64,
+    pub nmpc: NmpcConfig,
+    pub ddr: DdrParams,
+    pub dataset_seed: u64,
+    pub n_train: usize,
+    pub n_validation: usize,
+    pub notes: String,
+}
+
+impl ModelMeta {
+    /// The metadata of a bank fitted on `ds` (every horizon of the dataset).
+    pub fn for_dataset(ds: &Dataset, notes: impl Into<String>) -> Self {
+        let count = |split: Split| ds.samples.iter().filter(|s| s.split == split).count();
+        Self {
+            horizons: ds.horizons(),
+            feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+            cpu_factor: ds.meta.cpu_factor,
+            nmpc: ds.meta.nmpc,
+            ddr: ds.meta.ddr,
+            dataset_seed: ds.meta.generator.seed,
+            n_train: count(Split::Train),
+            n_validation: count(Split::Validation),
+            notes: notes.into(),
+        }
+    }
+}
+
+/// A bank checked against its metadata.
+#[derive(Debug, Clone)]
+pub struct AllocatorModel {
+    pub meta: ModelMeta,
+    pub bank: GpBank,
+}
+
+#[derive(Serialize)]
+struct FileRef<'a> {
+    version: u32,
+    meta: &'a ModelMeta,
+}
+
+#[derive(Deserialize)]
+struct VersionProbe {
+    version: u32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileData {
+    #[allow(dead_code)] // checked by the probe
+    version: u32,
+    meta: ModelMeta,
+    bank: serde_json::Value,
+}
+
+fn key(horizon: u16, output: GpOutput) -> GpKey {
+    GpKey {
+        horizon: u32::from(horizon),
+        output,
+    }
+}
+
+impl AllocatorModel {
+    /// Checks: horizons non-empty and strictly ascending, feature names those of this build,
+    /// `cpu_factor` finite and > 0, bank dimension 6, and the bank holds exactly the three
+    /// outputs of every horizon (nothing else).
+    pub fn new(meta: ModelMeta, bank: GpBank) -> Result<Self, AllocatorError> {
+        if meta.horizons.is_empty() {
+            return Err(AllocatorError::Empty(
+                "horizons in the model metadata".into(),
+            ));
+        }
+        if meta.horizons.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(AllocatorError::invalid(
+                "meta.horizons",
+                format!("{:?} (must be strictly ascending)", meta.horizons),
+            ));
+        }
+        if meta
+            .feature_names
+            .iter()
+            .map(String::as_str)
+            .ne(FEATURE_NAMES)
+        {
+            return Err(AllocatorError::invalid(
+                "meta.feature_names",
+                format!(
+                    "{:?} (this build computes {:?})",
+                    meta.feature_names, FEATURE_NAMES
+                ),
+            ));
+        }
+        if !(meta.cpu_factor.is_finite() && meta.cpu_factor > 0.0) {
+            return Err(AllocatorError::invalid(
+                "meta.cpu_factor",
+                format!("{} (must be finite and > 0)", meta.cpu_factor),
+            ));
+        }
+        if bank.dim() != FEATURE_DIM {
+            return Err(AllocatorError::invalid(
+                "bank",
+                format!(
+                    "input dimension {} (features have {FEATURE_DIM})",
+                    bank.dim()
+                ),
+            ));
+        }
+        for &h in &meta.horizons {
+            for o in GpOutput::ALL {
+                if bank.index_of(key(h, o)).is_none() {
+                    return Err(AllocatorError::invalid(
+                        "bank",
+                        format!("no GP for {}", key(h, o)),
+                    ));
+                }
+            }
+        }
+        if bank.len() != meta.horizons.len() * GpOutput::ALL.len() {
+            return Err(AllocatorError::invalid(
+                "bank",
+                format!(
+                    "{} GPs for horizons {:?} (expected 3 per horizon)",
+                    bank.len(),
+                    meta.horizons
+                ),
+            ));
+        }
+        Ok(Self { meta, bank })
+    }
+
+    /// The model file (JSON, see the module docs).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let head = serde_json::to_vec(&FileRef {
+            version: MODEL_FILE_VERSION,
+            meta: &self.meta,
+        })
+        .expect("model metadata serializes");
+        let bank = self.bank.to_bytes();
+        // `head` is `{…}`: reopen it to append the bank as a nested value.
+        let mut out = Vec::with_capacity(head.len() + bank.len() + 10);
+        out.extend_from_slice(&head[..head.len() - 1]);
+        out.extend_from_slice(b",\"bank\":");
+        out.extend_from_slice(&bank);
+        out.push(b'}');
+        out
+    }
+
+    /// Reads [`Self::to_bytes`]: [`AllocatorError::UnsupportedVersion`] for another file
+    /// version, [`AllocatorError::Decode`] for anything that is not exactly such a file, then
+    /// the checks of [`Self::new`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, AllocatorError> {
+        let decode = |e: serde_json::Error| AllocatorError::Decode(e.to_string());
+        let probe: VersionProbe = serde_json::from_slice(bytes).map_err(decode)?;
+        if probe.version != MODEL_FILE_VERSION {
+            return Err(AllocatorError::UnsupportedVersion {
+                what: "model file",
+                found: probe.version,
+                supported: MODEL_FILE_VERSION,
+            });
+        }
+        let data: FileData = serde_json::from_slice(bytes).map_err(decode)?;
+        let bank_bytes = serde_json::to_vec(&data.bank).map_err(decode)?;
+        let bank = GpBank::from_bytes(&bank_bytes)?;
+        Self::new(data.meta, bank)
+    }
+
+    /// A predictor for this model (buffers allocated here, once).
+    pub fn predictor(&self) -> Predictor {
+        Predictor {
+            horizons: self.meta.horizons.clone(),
+            indices: self
+                .meta
+                .horizons
+                .iter()
+                .map(|&h| {
+                    // Present: checked by `new`.
+                    GpOutput::ALL.map(|o| self.bank.index_of(key(h, o)).unwrap_or(usize::MAX))
+                })
+                .collect(),
+            ws: self.bank.workspace(),
+            means: vec![0.0; self.bank.len()],
+        }
+    }
+}
+
+/// Per-step prediction of every candidate, without allocation after construction.
+#[derive(Debug, Clone)]
+pub struct Predictor {
+    horizons: Vec<u16>,
+    /// Bank indices of (ω_dr, ω_dl, T) per horizon.
+    indices: Vec<[usize; 3]>,
+    ws: PredictWorkspace,
+    means: Vec<f64>,
+}
+
+impl Predictor {
+    /// One [`Candidate`] per model horizon, ascending: `u` = the (ω_dr, ω_dl) means, `time_s`
+    /// = the T mean clamped to ≥ 0 (a GP mean can dip below 0 where times are near 0).
+    /// `out` is cleared and refilled; once its capacity reaches the horizon count, no call
+    /// allocates. `model` must be the one this predictor was made from.
+    pub fn predict(
+        &mut self,
+        model: &AllocatorModel,
+        features: &[f64; FEATURE_DIM],
+        out: &mut Vec<Candidate>,
+    ) -> Result<(), AllocatorError> {
+        if model.meta.horizons != self.horizons || model.bank.len() != self.means.len() {
+            return Err(AllocatorError::invalid(
+                "predictor",
+                "made from a different model",
+            ));
+        }
+        model
+            .bank
+            .predict_means(features, &mut self.ws, &mut self.means)?;
+        out.clear();
+        for (&horizon, idx) in self.horizons.iter().zip(&self.indices) {
+            let mean = |i: usize| self.means.get(i).copied();
+            let (Some(dr), Some(dl), Some(t)) = (mean(idx[0]), mean(idx[1]), mean(idx[2])) else {
+                return Err(AllocatorError::invalid(
+                    "predictor",
+                    "made from a different model",
+                ));
+            };
+            out.push(Candidate {
+                horizon,
+                u_radps: [dr, dl],
+                time_s: t.max(0.0),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,216 @@
+//! The horizon choice of eq. 7.2.1: trade closeness to the longest-horizon input against the
+//! predicted compute time and the cost of going to the compute node.
+//!
+//! For candidates `i` with predicted first input `u_i = (ω_dr, ω_dl)` and predicted solve time
+//! `T_i` (one per horizon N_i, from the GP bank):
+//!
+//! ```text
+//! cost_i = (u_i − ũ)ᵀ C_u (u_i − ũ) + c_T (T_i/τ)² + J_ext(T_i)
+//! ũ      = u of the candidate with the largest horizon (7.1.2: the N_max solution is the
+//!          reference every shorter horizon approximates, so its input term is 0)
+//! J_ext  = c_ext if T_i ≥ T_ext (the solve is sent to the compute node), else 0
+//! n*     = argmin_i cost_i
+//! ```
+//!
+//! **Time scale τ.** The thesis writes `c_T T_i²` with `T` in seconds and fits `c_T = 50`,
+//! `T_ext = 1 s`, `c_ext = 200` (Table 8.4) to Matlab solve times of about a second at
+//! N = 100. Here a solve takes ~0.1–30 ms, so with `T` in seconds the time term would vanish
+//! (`50·(0.01)² = 0.005` against input terms of order 1–100) and the choice would always be
+//! N_max. Times therefore enter in units of `τ = time_scale_s`: with the defaults
+//! `T_ext = τ = 0.02 s`, a solve at the external threshold costs `c_T·1² = 50` as the 1 s solve
+//! did in the thesis, and `c_T`, `c_ext` keep their Table 8.4 values and meaning.
+//! `T_ext = 0.02 s` is half the control period `T_s = 0.04 s`: an onboard solve longer than
+//! that leaves no room in the period for everything else the agent does.
+//!
+//! **Remote availability.** When the compute node is unreachable, external candidates
+//! (`T_i ≥ T_ext`) are not eligible (their cost is still reported) — unless every candidate
+//! is external, in which case the cheapest is chosen anyway (something must run). Ties go to
+//! the smaller horizon (the cheaper solve).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::AllocatorError;
+
+/// Parameters of eq. 7.2.1 (Table 8.4, with times in units of [`Self::time_scale_s`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SelectionWeights {
+    /// Diagonal of C_u, weights of the (ω_dr, ω_dl) differences \[(rad/s)⁻²\].
+    pub c_u: [f64; 2],
+    /// c_T, weight of the squared scaled time `(T/τ)²` \[-\].
+    pub c_t: f64,
+    /// c_ext, the penalty of an external solve \[-\].
+    pub c_ext: f64,
+    /// T_ext: a predicted time at or above this goes to the compute node \[s\].
+    pub t_ext_s: f64,
+    /// τ: the unit predicted times are measured in inside the cost \[s\].
+    pub time_scale_s: f64,
+}
+
+impl Default for SelectionWeights {
+    fn default() -> Self {
+        Self {
+            c_u: [10.0, 10.0],
+            c_t: 50.0,
+            c_ext: 200.0,
+            t_ext_s: 0.02,
+            time_scale_s: 0.02,
+        }
+    }
+}
+
+impl SelectionWeights {
+    /// All finite; `c_u`, `c_t`, `c_ext` ≥ 0; `t_ext_s`, `time_scale_s` > 0.
+    pub fn validate(&self) -> Result<(), AllocatorError> {
+        let nonneg = |field: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(AllocatorError::invalid(
+                    field,
+                    format!("{v} (must be finite and ≥ 0)"),
+                ))
+            }
+        };
+        let pos = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(AllocatorError::invalid(
+                    field,
+                    format!("{v} (must be finite and > 0)"),
+                ))
+            }
+        };
+        nonneg("c_u", self.c_u[0])?;
+        nonneg("c_u", self.c_u[1])?;
+        nonneg("c_t", self.c_t)?;
+        nonneg("c_ext", self.c_ext)?;
+        pos("t_ext_s", self.t_ext_s)?;
+        pos("time_scale_s", self.time_scale_s)
+    }
+
+    /// Whether a solve of predicted time `time_s` goes to the compute node.
+    pub fn is_external(&self, time_s: f64) -> bool {
+        time_s >= self.t_ext_s
+    }
+}
+
+/// One horizon's prediction: the first input and the solve time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    pub horizon: u16,
+    /// Predicted (ω_dr, ω_dl) \[rad/s\].
+    pub u_radps: [f64; 2],
+    /// Predicted solve time on the agent \[s\], ≥ 0.
+    pub time_s: f64,
+}
+
+/// The choice and what it was made from (for telemetry).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    /// Index into the candidate slice.
+    pub index: usize,
+    /// cost_i of every candidate, in slice order.
+    pub costs: Vec<f64>,
+    /// T_i ≥ T_ext for every candidate, in slice order.
+    pub external: Vec<bool>,
+}
+
+/// Eq. 7.2.1 over `cands` (any order, distinct horizons); see the module docs.
+pub fn select(
+    cands: &[Candidate],
+    w: &SelectionWeights,
+    remote_available: bool,
+) -> Result<Selection, AllocatorError> {
+    let mut costs = vec![0.0; cands.len()];
+    let mut external = vec![false; cands.len()];
+    let index = select_into(cands, w, remote_available, &mut costs, &mut external)?;
+    Ok(Selection {
+        index,
+        costs,
+        external,
+    })
+}
+
+/// [`select`] without allocating: `costs` and `external` (each `cands.len()` long) are
+/// overwritten; returns the chosen index.
+pub fn select_into(
+    cands: &[Candidate],
+    w: &SelectionWeights,
+    remote_available: bool,
+    costs: &mut [f64],
+    external: &mut [bool],
+) -> Result<usize, AllocatorError> {
+    w.validate()?;
+    if cands.is_empty() {
+        return Err(AllocatorError::Empty("candidates".into()));
+    }
+    if costs.len() != cands.len() || external.len() != cands.len() {
+        return Err(AllocatorError::invalid(
+            "select buffers",
+            format!(
+                "{} costs and {} flags for {} candidates",
+                costs.len(),
+                external.len(),
+                cands.len()
+            ),
+        ));
+    }
+    let mut reference = 0;
+    for (i, c) in cands.iter().enumerate() {
+        if !(c.u_radps.iter().all(|u| u.is_finite()) && c.time_s.is_finite() && c.time_s >= 0.0) {
+            return Err(AllocatorError::invalid(
+                "candidate",
+                format!(
+                    "N={}: u = {:?}, T = {} s (need finite u and finite T ≥ 0)",
+                    c.horizon, c.u_radps, c.time_s
+                ),
+            ));
+        }
+        if cands[..i].iter().any(|p| p.horizon == c.horizon) {
+            return Err(AllocatorError::invalid(
+                "candidate",
+                format!("horizon {} appears twice", c.horizon),
+            ));
+        }
+        if c.horizon > cands[reference].horizon {
+            reference = i;
+        }
+    }
+    let u_ref = cands[reference].u_radps;
+    for ((c, cost), ext) in cands.iter().zip(costs.iter_mut()).zip(external.iter_mut()) {
+        let du = [c.u_radps[0] - u_ref[0], c.u_radps[1] - u_ref[1]];
+        let t = c.time_s / w.time_scale_s;
+        *ext = w.is_external(c.time_s);
+        *cost = w.c_u[0] * du[0] * du[0]
+            + w.c_u[1] * du[1] * du[1]
+            + w.c_t * t * t
+            + if *ext { w.c_ext } else { 0.0 };
+    }
+    // Large but finite inputs can still overflow the squares.
+    if let Some(i) = costs.iter().position(|c| !c.is_finite()) {
+        return Err(AllocatorError::invalid(
+            "candidate",
+            format!("N={}: cost overflows", cands[i].horizon),
+        ));
+    }
+    let all_external = external.iter().all(|&e| e);
+    let mut best: Option<usize> = None;
+    for i in 0..cands.len() {
+        if external[i] && !remote_available && !all_external {
+            continue;
+        }
+        best = match best {
+            Some(b)
+                if costs[b] < costs[i]
+                    || (costs[b] == costs[i] && cands[b].horizon < cands[i].horizon) =>
+            {
+                Some(b)
+            }
+            _ => Some(i),
+        };
+    }
+    // At least one candidate is eligible: an internal one, or all of them.
+    best.ok_or_else(|| AllocatorError::Empty("eligible candidates".into()))
+}

@@ -1,0 +1,279 @@
+//! Eq. 7.2.1: costs against hand computation, the external rule, ties, errors, and
+//! monotonicity in the predicted time.
+
+use approx::assert_relative_eq;
+use atoc_allocator::AllocatorError;
+use atoc_allocator::select::{Candidate, SelectionWeights, select, select_into};
+use proptest::prelude::*;
+
+fn cand(horizon: u16, u: [f64; 2], time_s: f64) -> Candidate {
+    Candidate {
+        horizon,
+        u_radps: u,
+        time_s,
+    }
+}
+
+/// Reference ũ = (3, 1) from N = 100; default weights (C_u = 10 I, c_T = 50, c_ext = 200,
+/// T_ext = τ = 0.02 s).
+fn four() -> Vec<Candidate> {
+    vec![
+        cand(10, [1.0, 2.0], 0.004),
+        cand(30, [2.5, 1.5], 0.010),
+        cand(60, [3.0, 1.2], 0.019),
+        cand(100, [3.0, 1.0], 0.030),
+    ]
+}
+
+#[test]
+fn defaults_are_table_8_4_with_times_in_units_of_t_ext() {
+    let w = SelectionWeights::default();
+    assert_eq!(w.c_u, [10.0, 10.0]);
+    assert_eq!((w.c_t, w.c_ext), (50.0, 200.0));
+    assert_eq!(w.t_ext_s, 0.02);
+    assert_eq!(w.time_scale_s, w.t_ext_s);
+    w.validate().unwrap();
+}
+
+#[test]
+fn hand_computed_costs() {
+    let s = select(&four(), &SelectionWeights::default(), true).unwrap();
+    // N=10: 10·(−2)² + 10·1² + 50·0.2² = 52
+    // N=30: 10·0.25 + 10·0.25 + 50·0.5² = 17.5
+    // N=60: 10·0 + 10·0.04 + 50·0.95² = 45.525
+    // N=100: 0 + 50·1.5² + 200 (external) = 312.5
+    let expected = [52.0, 17.5, 45.525, 312.5];
+    for (c, e) in s.costs.iter().zip(expected) {
+        assert_relative_eq!(*c, e, max_relative = 1e-12);
+    }
+    assert_eq!(s.external, [false, false, false, true]);
+    assert_eq!(s.index, 1);
+    // Unavailable remote: N=100 is not eligible, but it was not chosen anyway.
+    assert_eq!(
+        select(&four(), &SelectionWeights::default(), false).unwrap(),
+        s
+    );
+}
+
+#[test]
+fn reference_is_the_largest_horizon_in_any_order() {
+    let w = SelectionWeights::default();
+    let mut c = four();
+    c.reverse();
+    let s = select(&c, &w, true).unwrap();
+    // N = 100 (now first) has a zero input term: only time and external cost remain.
+    let t = c[0].time_s / w.time_scale_s;
+    assert_relative_eq!(s.costs[0], w.c_t * t * t + w.c_ext, max_relative = 1e-12);
+    assert_eq!(c[s.index].horizon, 30);
+}
+
+#[test]
+fn time_scale_enters_squared() {
+    let w = SelectionWeights {
+        c_u: [0.0, 0.0],
+        c_t: 1.0,
+        c_ext: 0.0,
+        t_ext_s: 1.0,
+        time_scale_s: 0.01,
+    };
+    let s = select(&[cand(10, [0.0; 2], 0.03)], &w, true).unwrap();
+    assert_relative_eq!(s.costs[0], 9.0, max_relative = 1e-12);
+    assert_eq!(s.index, 0);
+}
+
+#[test]
+fn external_rule() {
+    let w = SelectionWeights {
+        c_ext: 0.0,
+        ..SelectionWeights::default()
+    };
+    // N=10: 10·9 + 50·0.1² = 90.5; N=100 (external): 50·1.05² = 55.125.
+    let c = [cand(10, [0.0, 1.0], 0.002), cand(100, [3.0, 1.0], 0.021)];
+    let on = select(&c, &w, true).unwrap();
+    assert_relative_eq!(on.costs[0], 90.5, max_relative = 1e-12);
+    assert_relative_eq!(on.costs[1], 55.125, max_relative = 1e-12);
+    assert_eq!(on.external, [false, true]);
+    assert_eq!(on.index, 1);
+    // Without the compute node the cheaper external one is skipped; costs are unchanged.
+    let off = select(&c, &w, false).unwrap();
+    assert_eq!(off.index, 0);
+    assert_eq!(off.costs, on.costs);
+    assert_eq!(off.external, on.external);
+    // Exactly at T_ext counts as external.
+    let at = select(&[cand(10, [0.0; 2], w.t_ext_s)], &w, true).unwrap();
+    assert_eq!(at.external, [true]);
+}
+
+#[test]
+fn all_external_without_remote_still_chooses_the_cheapest() {
+    let w = SelectionWeights::default();
+    let c = [
+        cand(10, [0.0, 1.0], 0.021),
+        cand(30, [2.9, 1.0], 0.025),
+        cand(100, [3.0, 1.0], 0.040),
+    ];
+    let s = select(&c, &w, false).unwrap();
+    assert_eq!(s.external, [true, true, true]);
+    // 90 + 55.125 + 200, 0.1 + 78.125 + 200, 200 + 200.
+    assert_eq!(s.index, 1);
+    assert_eq!(select(&c, &w, true).unwrap().index, 1);
+}
+
+#[test]
+fn ties_go_to_the_smaller_horizon() {
+    let w = SelectionWeights::default();
+    let c = [
+        cand(100, [1.0, 1.0], 0.01),
+        cand(60, [1.0, 1.0], 0.01),
+        cand(30, [1.0, 1.0], 0.01),
+    ];
+    let s = select(&c, &w, true).unwrap();
+    assert_eq!(s.costs[0], s.costs[2]);
+    assert_eq!(c[s.index].horizon, 30);
+}
+
+#[test]
+fn zero_input_weight_picks_the_fastest() {
+    let w = SelectionWeights {
+        c_u: [0.0, 0.0],
+        ..SelectionWeights::default()
+    };
+    let c = [
+        cand(10, [9.0, -9.0], 0.012),
+        cand(30, [0.0, 0.0], 0.003),
+        cand(100, [3.0, 1.0], 0.015),
+    ];
+    assert_eq!(select(&c, &w, true).unwrap().index, 1);
+}
+
+#[test]
+fn select_into_matches_select_and_checks_buffers() {
+    let w = SelectionWeights::default();
+    let c = four();
+    let s = select(&c, &w, true).unwrap();
+    let (mut costs, mut ext) = ([f64::NAN; 4], [true; 4]);
+    let i = select_into(&c, &w, true, &mut costs, &mut ext).unwrap();
+    assert_eq!(
+        (i, costs.as_slice(), ext.as_slice()),
+        (s.index, &s.costs[..], &s.external[..])
+    );
+    let mut short = [0.0; 3];
+    assert!(matches!(
+        select_into(&c, &w, true, &mut short, &mut ext),
+        Err(AllocatorError::Invalid { .. })
+    ));
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let w = SelectionWeights::default();
+    assert!(matches!(
+        select(&[], &w, true),
+        Err(AllocatorError::Empty(_))
+    ));
+    let bad = [
+        cand(10, [f64::NAN, 0.0], 0.01),
+        cand(10, [0.0, 0.0], f64::INFINITY),
+        cand(10, [0.0, 0.0], -1e-3),
+        cand(10, [1e200, 0.0], 0.01),
+    ];
+    for b in bad {
+        let c = [b, cand(100, [0.0; 2], 0.01)];
+        assert!(
+            matches!(select(&c, &w, true), Err(AllocatorError::Invalid { .. })),
+            "{b:?}"
+        );
+    }
+    let dup = [cand(30, [0.0; 2], 0.01), cand(30, [1.0; 2], 0.01)];
+    assert!(select(&dup, &w, true).is_err());
+    for bad_w in [
+        SelectionWeights {
+            c_u: [-1.0, 1.0],
+            ..w.clone()
+        },
+        SelectionWeights {
+            c_t: f64::NAN,
+            ..w.clone()
+        },
+        SelectionWeights {
+            c_ext: -1.0,
+            ..w.clone()
+        },
+        SelectionWeights {
+            t_ext_s: 0.0,
+            ..w.clone()
+        },
+        SelectionWeights {
+            time_scale_s: f64::INFINITY,
+            ..w.clone()
+        },
+    ] {
+        assert!(bad_w.validate().is_err());
+        assert!(select(&four(), &bad_w, true).is_err());
+    }
+}
+
+#[test]
+fn weights_serde_is_strict_and_defaulted() {
+    let w: SelectionWeights = serde_json::from_str(r#"{"c_t": 5.0}"#).unwrap();
+    assert_eq!(w.c_t, 5.0);
+    assert_eq!(w.c_ext, 200.0);
+    assert!(serde_json::from_str::<SelectionWeights>(r#"{"c_x": 5.0}"#).is_err());
+}
+
+fn candidates() -> impl Strategy<Value = Vec<Candidate>> {
+    prop::collection::btree_set(1u16..200, 1..6).prop_flat_map(|hs| {
+        let n = hs.len();
+        prop::collection::vec((-10.0..10.0f64, -10.0..10.0f64, 0.0..0.05f64), n).prop_map(
+            move |v| {
+                hs.iter()
+                    .zip(v)
+                    .map(|(&h, (a, b, t))| cand(h, [a, b], t))
+                    .collect()
+            },
+        )
+    })
+}
+
+proptest! {
+    #[test]
+    fn raising_a_time_never_makes_it_newly_chosen(
+        c in candidates(),
+        pick in 0usize..6,
+        delta in 0.0..0.05f64,
+        remote in any::<bool>(),
+    ) {
+        let w = SelectionWeights::default();
+        let j = pick % c.len();
+        let before = select(&c, &w, remote).unwrap();
+        let mut slower = c.clone();
+        slower[j].time_s += delta;
+        let after = select(&slower, &w, remote).unwrap();
+        prop_assert!(after.costs[j] >= before.costs[j]);
+        prop_assert!(!(after.index == j && before.index != j));
+    }
+
+    #[test]
+    fn without_input_weight_the_fastest_is_chosen(c in candidates()) {
+        let w = SelectionWeights { c_u: [0.0, 0.0], ..SelectionWeights::default() };
+        let s = select(&c, &w, true).unwrap();
+        let fastest = c.iter().map(|c| c.time_s).fold(f64::INFINITY, f64::min);
+        prop_assert_eq!(c[s.index].time_s, fastest);
+    }
+
+    #[test]
+    fn the_chosen_cost_is_minimal_among_eligible(c in candidates(), remote in any::<bool>()) {
+        let w = SelectionWeights::default();
+        let s = select(&c, &w, remote).unwrap();
+        let all_ext = s.external.iter().all(|&e| e);
+        let eligible = |i: usize| remote || all_ext || !s.external[i];
+        prop_assert!(eligible(s.index));
+        for i in (0..c.len()).filter(|&i| eligible(i)) {
+            prop_assert!(s.costs[s.index] <= s.costs[i]);
+        }
+        let nmax = (0..c.len()).max_by_key(|&i| c[i].horizon).unwrap();
+        let t = c[nmax].time_s / w.time_scale_s;
+        let ext = if s.external[nmax] { w.c_ext } else { 0.0 };
+        prop_assert_eq!(s.costs[nmax], w.c_t * t * t + ext);
+    }
+}
