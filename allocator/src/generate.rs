@@ -140,6 +140,10 @@ pub struct GeneratorConfig {
     /// thesis reports its GPs on Algorithm 3 data; random configurations add the far-from-target
     /// states of a chase start, which the 7.1.1.3 features cannot resolve well).
     pub educated_fraction: f64,
+    /// Solves per sample, keeping the shortest time (the solutions are identical): scheduler
+    /// and cache noise on a shared machine only ever adds time, and a single outlier of
+    /// hundreds of ms in the targets of a GP stalls its fit and biases its mean.
+    pub timing_repeats: u32,
     pub random: RandomConfig,
     pub educated: EducatedConfig,
 }
@@ -152,6 +156,7 @@ impl Default for GeneratorConfig {
             samples_per_horizon: 13360,
             validation_fraction: 0.1,
             educated_fraction: 0.8,
+            timing_repeats: 2,
             random: RandomConfig::default(),
             educated: EducatedConfig::default(),
         }
@@ -214,6 +219,9 @@ impl GeneratorConfig {
             ));
         }
         check_unit_closed("educated_fraction", self.educated_fraction)?;
+        if self.timing_repeats == 0 {
+            return Err(AllocatorError::invalid("timing_repeats", "must be ≥ 1"));
+        }
         let r = &self.random;
         if r.evolution_steps == 0 {
             return Err(AllocatorError::invalid(
@@ -565,7 +573,16 @@ impl Plan<'_, '_> {
                 shift_warm_start(&sol, &mut warm);
                 WarmStart::Sequence(&warm)
             };
-            let status = solver.solve_into(&x, &target, n, ws, ctx.clock, &mut sol)?;
+            let mut status = solver.solve_into(&x, &target, n, ws, ctx.clock, &mut sol)?;
+            for _ in 1..self.cfg.timing_repeats {
+                let ws = if k == 0 {
+                    WarmStart::Cold
+                } else {
+                    WarmStart::Sequence(&warm)
+                };
+                let again = solver.solve_into(&x, &target, n, ws, ctx.clock, &mut sol)?;
+                status.solve_time_s = status.solve_time_s.min(again.solve_time_s);
+            }
             let at = Where {
                 group: episode,
                 generator: Generator::Random,
@@ -619,7 +636,12 @@ impl Plan<'_, '_> {
                 } else {
                     WarmStart::Cold
                 };
-                let sol = solver.solve(&x, &target, usize::from(horizon), ws, ctx.clock)?;
+                let mut sol = solver.solve(&x, &target, usize::from(horizon), ws, ctx.clock)?;
+                for _ in 1..self.cfg.timing_repeats {
+                    let again = solver.solve(&x, &target, usize::from(horizon), ws, ctx.clock)?;
+                    sol.status.solve_time_s =
+                        sol.status.solve_time_s.min(again.status.solve_time_s);
+                }
                 let at = Where {
                     group,
                     generator: Generator::Educated,

@@ -288,8 +288,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     .context("writing validation.json")?;
     let md = format!(
         "# Allocator GP validation\n\n{n_train} training and {n_validation} validation samples \
-         per bank; {} GPs fitted in {fit_wall_s:.1} s; one period's predictive means in \
+         ({} horizons); {} GPs fitted in {fit_wall_s:.1} s; one period's predictive means in \
          {predict_means_us:.1} µs (median).\n\n{tables}\n",
+        horizons.len(),
         model.bank.len()
     );
     std::fs::write(args.out.join("validation.md"), &md).context("writing validation.md")?;
