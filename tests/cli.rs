@@ -1,19 +1,13 @@
 //! The `atoc` binary on the shipped instances and on bad files.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use atoc::instance::Instance;
 use atoc_nmpc::CostFunction;
 use serde_json::Value;
 
-fn atoc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_atoc"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run atoc")
-}
+mod common;
+use common::atoc;
 
 fn shipped_instances() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("instances");

@@ -1,18 +1,11 @@
 //! `atoc train` end to end on a tiny configuration, then a chase with its model (audited), and
 //! the shipped train config.
 
-use std::process::{Command, Output};
-
 use atoc::train::{DEFAULT_TRAIN_TOML, TrainConfig};
 use serde_json::Value;
 
-fn atoc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_atoc"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run atoc")
-}
+mod common;
+use common::atoc;
 
 const TINY: &str = r#"
 scenarios = ["thesis"]

@@ -296,11 +296,7 @@ impl AllocatorPolicy {
         let mut weights = a.weights.clone();
         if a.time_scale_from_model {
             let n_max = horizons.iter().copied().max().unwrap_or(0);
-            let key = atoc_gp::GpKey {
-                horizon: u32::from(n_max),
-                output: atoc_gp::GpOutput::SolveTime,
-            };
-            let tau = model.bank.get(key).map_or(0.0, |m| m.output_mean());
+            let tau = model.mean_solve_time_s(n_max).unwrap_or(0.0);
             if !(tau.is_finite() && tau > 0.0) {
                 return Err(invalid(
                     "policy.allocator.model",
@@ -387,19 +383,15 @@ impl Policy for AllocatorPolicy {
                 cost,
             })
             .collect();
-        let external = self.external[pick];
+        let mut external = self.external[pick];
         if let Some(o) = self.oracle.as_mut()
             && o.solve_all(ctx, &self.horizons)
             && let Some(best) = o.score(&self.predicted, pick, &self.weights, remote)
             && self.apply_oracle
         {
             pick = best;
+            external = o.external[best];
         }
-        let external = if self.apply_oracle {
-            self.oracle.as_ref().map_or(external, |o| o.external[pick])
-        } else {
-            external
-        };
         let r = &mut self.report;
         r.decisions += 1;
         *r.choices.entry(self.horizons[pick]).or_default() += 1;

@@ -151,14 +151,7 @@ fn the_choice_is_eq_7_2_1_on_the_predictions() {
     let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
     let mut weights = cfg.policy.allocator.weights.clone();
     // τ from the model: its mean N_max training time.
-    let tau = m
-        .bank
-        .get(atoc_gp::GpKey {
-            horizon: 20,
-            output: atoc_gp::GpOutput::SolveTime,
-        })
-        .unwrap()
-        .output_mean();
+    let tau = m.mean_solve_time_s(20).unwrap();
     weights.time_scale_s = tau;
     let mut predictor = m.predictor();
     let mut cands: Vec<Candidate> = Vec::new();
@@ -242,14 +235,7 @@ fn the_oracle_is_the_argmin_of_the_actual_costs() {
     let m = model(&cfg);
     let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
     let mut weights = cfg.policy.allocator.weights.clone();
-    weights.time_scale_s = m
-        .bank
-        .get(atoc_gp::GpKey {
-            horizon: 20,
-            output: atoc_gp::GpOutput::SolveTime,
-        })
-        .unwrap()
-        .output_mean();
+    weights.time_scale_s = m.mean_solve_time_s(20).unwrap();
     let (x, t) = situations(1)[0];
     let choice = decide(&mut policy, &cfg, &x, &t, 0);
     // Independently: cold solves (the audit's first step), modeled times × cpu_factor.

@@ -110,9 +110,11 @@ fn csv_err(line: usize, reason: impl Into<String>) -> AllocatorError {
     }
 }
 
-/// Reads a dataset written by [`write_csv`] (strict; see the module docs).
-pub fn read_csv(r: impl BufRead) -> Result<Dataset, AllocatorError> {
-    let mut lines = r.lines().enumerate().map(|(i, l)| {
+/// Numbered lines (from 1), CR stripped, invalid UTF-8 as a dataset error.
+fn numbered_lines(
+    r: impl BufRead,
+) -> impl Iterator<Item = Result<(usize, String), AllocatorError>> {
+    r.lines().enumerate().map(|(i, l)| {
         let no = i + 1;
         match l {
             Ok(mut s) => {
@@ -126,14 +128,24 @@ pub fn read_csv(r: impl BufRead) -> Result<Dataset, AllocatorError> {
             }
             Err(e) => Err(AllocatorError::Io(e)),
         }
-    });
-    let mut next = |what: &str, expected_no: usize| {
-        lines
-            .next()
-            .unwrap_or_else(|| Err(csv_err(expected_no, format!("missing {what}"))))
-    };
+    })
+}
 
-    let (no, l) = next("version line", 1)?;
+fn next_line(
+    lines: &mut impl Iterator<Item = Result<(usize, String), AllocatorError>>,
+    what: &str,
+    expected_no: usize,
+) -> Result<(usize, String), AllocatorError> {
+    lines
+        .next()
+        .unwrap_or_else(|| Err(csv_err(expected_no, format!("missing {what}"))))
+}
+
+/// The version line and the metadata line.
+fn read_head(
+    lines: &mut impl Iterator<Item = Result<(usize, String), AllocatorError>>,
+) -> Result<DatasetMeta, AllocatorError> {
+    let (no, l) = next_line(lines, "version line", 1)?;
     let found = l
         .strip_prefix(VERSION_PREFIX)
         .ok_or_else(|| csv_err(no, format!("expected `{VERSION_PREFIX}<version>`")))?;
@@ -148,7 +160,7 @@ pub fn read_csv(r: impl BufRead) -> Result<Dataset, AllocatorError> {
         });
     }
 
-    let (no, l) = next("metadata line", 2)?;
+    let (no, l) = next_line(lines, "metadata line", 2)?;
     let json = l
         .strip_prefix(META_PREFIX)
         .ok_or_else(|| csv_err(no, format!("expected `{META_PREFIX}<json>`")))?;
@@ -163,8 +175,21 @@ pub fn read_csv(r: impl BufRead) -> Result<Dataset, AllocatorError> {
             ),
         ));
     }
+    Ok(meta)
+}
 
-    let (no, l) = next("header", 3)?;
+/// Only the metadata of a dataset file (two lines read): to decide whether it can be reused
+/// without parsing its samples.
+pub fn read_csv_meta(r: impl BufRead) -> Result<DatasetMeta, AllocatorError> {
+    read_head(&mut numbered_lines(r))
+}
+
+/// Reads a dataset written by [`write_csv`] (strict; see the module docs).
+pub fn read_csv(r: impl BufRead) -> Result<Dataset, AllocatorError> {
+    let mut lines = numbered_lines(r);
+    let meta = read_head(&mut lines)?;
+
+    let (no, l) = next_line(&mut lines, "header", 3)?;
     if l != COLUMNS.join(",") {
         return Err(csv_err(no, "header differs from the expected columns"));
     }

@@ -195,6 +195,15 @@ impl AllocatorModel {
     }
 
     /// A predictor for this model (buffers allocated here, once).
+    /// Mean training solve time at `horizon` (the time GP's output mean) \[s\].
+    pub fn mean_solve_time_s(&self, horizon: u16) -> Option<f64> {
+        let key = GpKey {
+            horizon: u32::from(horizon),
+            output: GpOutput::SolveTime,
+        };
+        self.bank.get(key).map(|m| m.output_mean())
+    }
+
     pub fn predictor(&self) -> Predictor {
         Predictor {
             horizons: self.meta.horizons.clone(),

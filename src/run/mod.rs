@@ -62,16 +62,21 @@ pub struct RunArgs {
     pub format: WireFormat,
 }
 
-/// Merge the command-line overrides into the configuration.
-pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
-    let mut cfg = match &args.config {
+/// The run configuration in `path`, or the built-in one.
+pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
+    match path {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))?
+            RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))
         }
-        None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config")?,
-    };
+        None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config"),
+    }
+}
+
+/// Merge the command-line overrides into the configuration.
+pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
+    let mut cfg = load_config(args.config.as_deref())?;
     if let Some(s) = &args.scenario {
         cfg.world_sim.world.scenario = s.clone();
     }

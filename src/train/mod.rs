@@ -25,7 +25,7 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::clock::WallClock;
-use crate::run::{DEFAULT_RUN_TOML, RunConfig};
+use crate::run::RunConfig;
 pub use config::{DEFAULT_TRAIN_TOML, TrainConfig};
 
 #[derive(Args, Debug, Default)]
@@ -145,19 +145,27 @@ fn dataset(
         notes: String::new(),
     };
     if !args.regenerate && path.is_file() {
-        let file =
-            std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-        match csv::read_csv(BufReader::new(file)) {
-            Ok(ds)
-                if DatasetMeta {
-                    notes: String::new(),
-                    ..ds.meta.clone()
-                } == wanted =>
-            {
-                tracing::info!(path = %path.display(), samples = ds.samples.len(), "reusing the dataset");
-                return Ok((ds, true, None));
-            }
-            Ok(_) => {
+        let open = || {
+            std::fs::File::open(path)
+                .map(BufReader::new)
+                .with_context(|| format!("opening {}", path.display()))
+        };
+        // The metadata line decides; the samples are parsed only when they will be used.
+        let same = csv::read_csv_meta(open()?).map(|meta| {
+            DatasetMeta {
+                notes: String::new(),
+                ..meta
+            } == wanted
+        });
+        match same {
+            Ok(true) => match csv::read_csv(open()?) {
+                Ok(ds) => {
+                    tracing::info!(path = %path.display(), samples = ds.samples.len(), "reusing the dataset");
+                    return Ok((ds, true, None));
+                }
+                Err(e) => tracing::warn!(error = %e, "unreadable dataset in --out: regenerating"),
+            },
+            Ok(false) => {
                 tracing::info!("the dataset in --out was made with other settings: regenerating")
             }
             Err(e) => tracing::warn!(error = %e, "unreadable dataset in --out: regenerating"),
@@ -223,14 +231,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         cfg.generator.samples_per_horizon = n;
     }
     cfg.generator.validate().context("[generator]")?;
-    let run_cfg = match &args.run_config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))?
-        }
-        None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config")?,
-    };
+    let run_cfg = crate::run::load_config(args.run_config.as_deref())?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let data_path = args.out.join("dataset.csv");

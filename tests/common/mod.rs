@@ -1,0 +1,12 @@
+//! Shared by the integration tests of the `atoc` binary.
+
+use std::process::{Command, Output};
+
+/// Runs the `atoc` binary with warnings-only logs.
+pub fn atoc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_atoc"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run atoc")
+}
