@@ -36,7 +36,9 @@ fn shipped_run_config_parses_and_is_the_default() {
 
 #[test]
 fn the_robot_chases_the_quadrotor() {
-    let s = chase(config("hover_line", 15.0, 1, false), WireFormat::Postcard);
+    // Modeled solve times: a deadline count must not depend on how loaded the test machine is
+    // (a debug build × cpu_factor 5 can miss Ts under load).
+    let s = chase(config("hover_line", 15.0, 1, true), WireFormat::Postcard);
     assert_eq!(s.steps, 376, "15 s at Ts = 0.04 s");
     assert_eq!(s.missed_deadlines, 0);
     assert_eq!(s.local_solves, s.steps, "one onboard solve per period");
@@ -50,6 +52,25 @@ fn the_robot_chases_the_quadrotor() {
         s.heading_error_rms_rad < 0.3,
         "heading error {} rad",
         s.heading_error_rms_rad
+    );
+}
+
+#[test]
+fn the_chase_works_with_measured_solve_times() {
+    // The measured clock: whatever the machine's load, every period gets a command and the
+    // robot keeps up (a missed deadline holds the previous sequence, it does not lose track).
+    let s = chase(config("hover_line", 15.0, 1, false), WireFormat::Postcard);
+    assert_eq!(s.steps, 376);
+    assert_eq!(s.rejected_messages, 0);
+    assert!(
+        s.missed_deadlines < s.steps / 2,
+        "{} missed",
+        s.missed_deadlines
+    );
+    assert!(
+        s.position_error_rms_m < 0.1,
+        "position error {} m",
+        s.position_error_rms_m
     );
 }
 

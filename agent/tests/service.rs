@@ -34,6 +34,8 @@ fn config(placement: PlacementMode) -> AgentConfig {
     cfg.policy.horizon = 10;
     cfg.policy.placement = placement;
     cfg.camera = "c0".into();
+    // Modeled solve times: "fresh within the period" must not depend on the machine's load.
+    cfg.timing = atoc_agent::config::TimingMode::Modeled;
     cfg
 }
 
