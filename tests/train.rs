@@ -119,19 +119,33 @@ fn train_then_chase_with_the_model() {
     assert_eq!(audit["steps"].as_u64().unwrap(), decisions);
     assert!(audit["regret_fraction"].as_f64().unwrap() >= 0.0);
 
-    // A model trained for another CPU factor is refused with a clear message.
-    let run_cfg = dir.join("run.toml");
-    std::fs::write(&run_cfg, "[agent]\ncpu_factor = 2.0\n").unwrap();
-    let out = atoc(&[
-        "run",
-        "--config",
-        run_cfg.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-        "--duration-s",
-        "1",
-    ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cpu_factor"));
+    // A model trained for another CPU factor or other NMPC weights is refused, clearly.
+    let shipped = atoc::run::DEFAULT_RUN_TOML;
+    assert!(shipped.contains("cpu_factor = 5.0") && shipped.contains("r_right = 0.1"));
+    for (edit, why) in [
+        (
+            shipped.replace("cpu_factor = 5.0", "cpu_factor = 2.0"),
+            "cpu_factor",
+        ),
+        (
+            shipped.replace("r_right = 0.1", "r_right = 0.2"),
+            "NMPC settings",
+        ),
+    ] {
+        let run_cfg = dir.join("run.toml");
+        std::fs::write(&run_cfg, edit).unwrap();
+        let out = atoc(&[
+            "run",
+            "--config",
+            run_cfg.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--duration-s",
+            "1",
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(why), "{why}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

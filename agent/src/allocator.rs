@@ -355,8 +355,11 @@ impl AllocatorPolicy {
 
 impl Policy for AllocatorPolicy {
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice {
-        let x = ctx.features.gp_input();
-        if let Err(e) = self.predictor.predict(&self.model, &x, &mut self.predicted) {
+        let x = ctx.features.input(self.model.meta.feature_set);
+        if let Err(e) = self
+            .predictor
+            .predict(&self.model, x.as_slice(), &mut self.predicted)
+        {
             tracing::warn!(error = %e, "allocator prediction failed; fallback horizon");
             return self.fallback();
         }

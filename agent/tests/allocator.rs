@@ -6,6 +6,7 @@ use atoc_agent::config::{AllocatorApply, PolicyKind, TimingMode};
 use atoc_agent::{AgentConfig, AllocatorPolicy, DelayEstimator, Features, PlacementMode, Policy};
 use atoc_agent::{ConfigError, PolicyContext};
 use atoc_allocator::dataset::DATASET_VERSION;
+use atoc_allocator::features::FeatureSet;
 use atoc_allocator::fit::fit_bank;
 use atoc_allocator::generate::GeneratorConfig;
 use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
@@ -89,8 +90,12 @@ fn model(cfg: &AgentConfig) -> AllocatorModel {
         solver: Solver::Cholesky,
         ..GpConfig::default()
     };
-    let fitted = fit_bank(&ds, &gp, 2, &NoClock).unwrap();
-    AllocatorModel::new(ModelMeta::for_dataset(&ds, "test"), fitted.bank).unwrap()
+    let fitted = fit_bank(&ds, FeatureSet::Thesis, &gp, 2, &NoClock).unwrap();
+    AllocatorModel::new(
+        ModelMeta::for_dataset(&ds, FeatureSet::Thesis, "test"),
+        fitted.bank,
+    )
+    .unwrap()
 }
 
 fn agent_config() -> AgentConfig {

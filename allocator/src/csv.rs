@@ -231,6 +231,7 @@ fn parse_row(l: &str) -> Result<Sample, String> {
     let generator = match fields[1] {
         "random" => Generator::Random,
         "educated" => Generator::Educated,
+        "closed_loop" => Generator::ClosedLoop,
         g => return Err(format!("generator: unknown `{g}`")),
     };
     let split = match fields[2] {

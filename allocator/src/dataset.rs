@@ -4,6 +4,7 @@ use atoc_control::DdrParams;
 use atoc_nmpc::NmpcConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::features::{FeatureSet, Features, GpInput};
 use crate::generate::GeneratorConfig;
 
 /// Version of the dataset format (CSV metadata header and columns).
@@ -17,6 +18,9 @@ pub enum Generator {
     Random,
     /// Algorithm 3: around a point of a target trajectory, spread as Table 7.1.
     Educated,
+    /// Algorithm 3 in closed loop: the states a robot visits while it chases the trajectory
+    /// from a Table 7.1 start, seeing the target through estimation noise.
+    ClosedLoop,
 }
 
 impl Generator {
@@ -24,6 +28,7 @@ impl Generator {
         match self {
             Generator::Random => "random",
             Generator::Educated => "educated",
+            Generator::ClosedLoop => "closed_loop",
         }
     }
 }
@@ -92,6 +97,17 @@ pub struct DatasetMeta {
 pub struct Dataset {
     pub meta: DatasetMeta,
     pub samples: Vec<Sample>,
+}
+
+impl Sample {
+    /// The GP input of this sample in `set`: the stored 7.1.1.3 columns for `thesis`, else
+    /// computed from the stored state and target.
+    pub fn input(&self, set: FeatureSet) -> GpInput {
+        match set {
+            FeatureSet::Thesis => GpInput::from_slice(&self.features),
+            _ => Features::from_arrays(&self.state, &self.target).input(set),
+        }
+    }
 }
 
 impl Dataset {

@@ -1,5 +1,5 @@
 //! The GP bank of 7.1.1.3 from a dataset: per horizon N, three GPs on the training samples'
-//! features ([`crate::features::FEATURE_NAMES`]), predicting ω_dr, ω_dl and the solve time T.
+//! inputs (a [`FeatureSet`]), predicting ω_dr, ω_dl and the solve time T.
 //!
 //! Each horizon has its own inputs (its own samples), so the bank is fitted as one
 //! [`GpBank::fit`] per horizon (its 3 outputs share the inputs) and the pieces merged with
@@ -14,9 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, Sample, Split};
 use crate::error::AllocatorError;
-
-/// Input dimension of every GP ([`crate::Features::gp_input`]).
-pub const FEATURE_DIM: usize = 6;
+use crate::features::FeatureSet;
 
 /// The three targets of a sample, in [`GpOutput::ALL`] order.
 pub fn targets_of(s: &Sample) -> [f64; 3] {
@@ -55,13 +53,18 @@ pub struct FitOutcome {
     pub per_model: Vec<(GpKey, FitSummary)>,
 }
 
-/// The training set of one horizon and split: row-major `n × 6` features and the three
+/// The training set of one horizon and split: row-major `n × set.dim()` inputs and the three
 /// targets (ω_dr, ω_dl, T), in dataset order.
-pub fn training_matrix(ds: &Dataset, horizon: u16, split: Split) -> (Vec<f64>, [Vec<f64>; 3]) {
+pub fn training_matrix(
+    ds: &Dataset,
+    set: FeatureSet,
+    horizon: u16,
+    split: Split,
+) -> (Vec<f64>, [Vec<f64>; 3]) {
     let mut x = Vec::new();
     let mut y: [Vec<f64>; 3] = Default::default();
     for s in ds.select(horizon, split) {
-        x.extend_from_slice(&s.features);
+        x.extend_from_slice(s.input(set).as_slice());
         for (col, v) in y.iter_mut().zip(targets_of(s)) {
             col.push(v);
         }
@@ -73,6 +76,7 @@ pub fn training_matrix(ds: &Dataset, horizon: u16, split: Split) -> (Vec<f64>, [
 /// and the wall time it took.
 fn fit_one(
     x: &[f64],
+    dim: usize,
     key: GpKey,
     y: &[f64],
     cfg: &GpConfig,
@@ -85,16 +89,17 @@ fn fit_one(
         )));
     }
     let t0 = clock.now_s();
-    let bank = GpBank::fit(x, FEATURE_DIM, &[(key, y)], cfg, 1)
+    let bank = GpBank::fit(x, dim, &[(key, y)], cfg, 1)
         .map_err(|source| AllocatorError::Fit { horizon, source })?;
     Ok((bank, clock.now_s() - t0))
 }
 
-/// Fits the bank on the dataset's training samples: 3 GPs for every horizon present, as
-/// independent jobs on `workers` threads (so 12 jobs keep 2 cores busy to the end).
-/// `clock` only measures (the fit itself reads no time).
+/// Fits the bank on the dataset's training samples with the inputs of `set`: 3 GPs for every
+/// horizon present, as independent jobs on `workers` threads (so 12 jobs keep 2 cores busy
+/// to the end). `clock` only measures (the fit itself reads no time).
 pub fn fit_bank(
     ds: &Dataset,
+    set: FeatureSet,
     cfg: &GpConfig,
     workers: usize,
     clock: &(dyn Clock + Sync),
@@ -106,7 +111,7 @@ pub fn fit_bank(
     let t0 = clock.now_s();
     let data: Vec<(Vec<f64>, [Vec<f64>; 3])> = horizons
         .iter()
-        .map(|&h| training_matrix(ds, h, Split::Train))
+        .map(|&h| training_matrix(ds, set, h, Split::Train))
         .collect();
     let jobs: Vec<(usize, usize)> = (0..horizons.len())
         .flat_map(|h| (0..GpOutput::ALL.len()).map(move |o| (h, o)))
@@ -125,7 +130,7 @@ pub fn fit_bank(
                 output: GpOutput::ALL[o],
             };
             let (x, y) = &data[h];
-            done.push((i, fit_one(x, key, &y[o], cfg, clock)));
+            done.push((i, fit_one(x, set.dim(), key, &y[o], cfg, clock)));
         }
     };
     let mut pieces: Vec<_> = std::thread::scope(|s| {

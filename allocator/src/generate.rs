@@ -32,6 +32,14 @@
 //! the stream `(seed, "educated", p)`; the same `ξ` is solved at every horizon, starting from
 //! the constant input `(ω_rt, ω_lt)` clamped to the bounds (`warm_from_target`) or cold.
 //!
+//! **Algorithm 3 in closed loop** (`educated.closed_loop`). Point `p` draws one start
+//! `ξ = ξ_nom + N(0, diag(σ²))` as above, then for `j = 0..iter_s`: the solver sees the
+//! trajectory's point `p + j` (the last one past the end) plus `N(0, diag(target_sigma²))`,
+//! every horizon is solved from its own previous solution shifted (the first step from the
+//! target's input or cold), each is saved, and the robot steps one `T_s` with the first input
+//! of a horizon drawn uniformly from the candidates (so the states cover whatever the
+//! allocator may pick). All draws come from the point's stream `(seed, "educated", p)`.
+//!
 //! **Groups and split.** An episode or a trajectory point is a group (ids: episodes `0..E`,
 //! then points `E..E+P`), and a whole group goes to one side. The split aims at exactly
 //! `T = round(S · validation_fraction)` validation samples per horizon: groups are shuffled
@@ -113,6 +121,15 @@ pub struct EducatedConfig {
     /// Start the solve from the input that keeps pace with the target (the agent always
     /// warm-starts, so its solve times are those of a good start), or cold (thesis 8.1).
     pub warm_from_target: bool,
+    /// Closed loop instead of independent draws: the point's samples are the successive
+    /// states of a robot that starts at one draw and chases the trajectory from that point
+    /// on, each period driven by the first input of a horizon drawn uniformly from the
+    /// candidates, and solving from the previous solutions shifted. These are the states the
+    /// allocator meets in the loop; independent draws around the trajectory are not.
+    pub closed_loop: bool,
+    /// Closed loop only: standard deviations of the noise on the target the solver sees, in
+    /// the order x, y, θ, v, ω [m, m, rad, m/s, rad/s] (the camera's estimation error).
+    pub target_sigma: [f64; 5],
 }
 
 impl Default for EducatedConfig {
@@ -121,6 +138,8 @@ impl Default for EducatedConfig {
             samples_per_point: 10,
             sigma: [7e-4, 7e-4, 10.1e-3, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1],
             warm_from_target: true,
+            closed_loop: false,
+            target_sigma: [0.0; 5],
         }
     }
 }
@@ -243,6 +262,9 @@ impl GeneratorConfig {
         }
         for &v in &self.educated.sigma {
             check_finite_nonneg("educated.sigma", v)?;
+        }
+        for &v in &self.educated.target_sigma {
+            check_finite_nonneg("educated.target_sigma", v)?;
         }
         Ok(())
     }
@@ -548,6 +570,9 @@ impl Plan<'_, '_> {
                 episode,
                 horizon_idx,
             } => self.run_episode(episode, self.cfg.horizons[horizon_idx], solver),
+            Unit::Educated { point } if self.cfg.educated.closed_loop => {
+                self.run_closed_loop(point, solver)
+            }
             Unit::Educated { point } => self.run_point(point, solver),
         }
     }
@@ -652,6 +677,80 @@ impl Plan<'_, '_> {
                 };
                 out.push(self.sample(at, &x, &target, &sol.inputs, &sol.status));
             }
+        }
+        Ok(out)
+    }
+}
+
+impl Plan<'_, '_> {
+    /// Algorithm 3 in closed loop ([`EducatedConfig::closed_loop`]).
+    fn run_closed_loop(
+        &self,
+        point: u32,
+        solver: &mut NmpcSolver,
+    ) -> Result<Vec<Sample>, AllocatorError> {
+        let (ctx, cfg) = (self.ctx, self.cfg);
+        let group = self.episodes + point;
+        let count = self.sizes[group as usize];
+        let ti = educated_point_index(point, self.points, ctx.trajectory.len());
+        let nominal = educated_nominal(&ctx.ddr, &ctx.trajectory[ti]);
+        let mut rng = stream(cfg.seed, TAG_EDUCATED, u64::from(point));
+        let mut xi = nominal;
+        for (v, s) in xi.iter_mut().zip(cfg.educated.sigma) {
+            *v += s * normal(&mut rng);
+        }
+        let mut x = DdrState::from(xi);
+        let (lo, hi) = (ctx.nmpc.omega_min_radps, ctx.nmpc.omega_max_radps);
+        let (wr, wl) = (
+            nominal[idx::OMEGA_R].clamp(lo, hi),
+            nominal[idx::OMEGA_L].clamp(lo, hi),
+        );
+        // Per horizon: the last solution (the next warm start once shifted) and a buffer.
+        let mut sols: Vec<Vec<f64>> = cfg
+            .horizons
+            .iter()
+            .map(|&n| (0..usize::from(n)).flat_map(|_| [wr, wl]).collect())
+            .collect();
+        let mut warm = Vec::new();
+        let mut out = Vec::with_capacity(count as usize * cfg.horizons.len());
+        for j in 0..count {
+            let truth = ctx.trajectory[(ti + j as usize).min(ctx.trajectory.len() - 1)];
+            let mut seen = truth.to_array();
+            for (v, s) in seen.iter_mut().zip(cfg.educated.target_sigma) {
+                *v += s * normal(&mut rng);
+            }
+            let target = TargetState::from_array(seen);
+            for (&horizon, sol) in cfg.horizons.iter().zip(sols.iter_mut()) {
+                warm.resize(sol.len(), 0.0);
+                if j == 0 {
+                    warm.copy_from_slice(sol);
+                } else {
+                    shift_warm_start(sol, &mut warm);
+                }
+                let n = usize::from(horizon);
+                let ws = if j == 0 && !cfg.educated.warm_from_target {
+                    WarmStart::Cold
+                } else {
+                    WarmStart::Sequence(&warm)
+                };
+                let mut status = solver.solve_into(&x, &target, n, ws, ctx.clock, sol)?;
+                for _ in 1..cfg.timing_repeats {
+                    let again = solver.solve_into(&x, &target, n, ws, ctx.clock, sol)?;
+                    status.solve_time_s = status.solve_time_s.min(again.solve_time_s);
+                }
+                let at = Where {
+                    group,
+                    generator: Generator::ClosedLoop,
+                    horizon,
+                    step: j,
+                };
+                out.push(self.sample(at, &x, &target, sol, &status));
+            }
+            let driver = (rng.random::<u64>() % cfg.horizons.len() as u64) as usize;
+            let u = &sols[driver];
+            x = self
+                .model
+                .step(&x, &WheelInput::new(u[0], u[1]), ctx.nmpc.ts_s)?;
         }
         Ok(out)
     }

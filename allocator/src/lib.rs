@@ -1,7 +1,8 @@
 //! The compute allocator of thesis 7.1–7.2 (Problem 5.1.2).
 //!
-//! Each control period the agent computes the [`Features`] `[‖e_d‖², e_a, ω_r, ω_l, v_t, ω_t]`
-//! (7.1.1.3), predicts with one GP per (N, output) the first input `u_i = (ω_dr, ω_dl)` and the
+//! Each control period the agent computes the [`Features`] (the thesis's
+//! `[‖e_d‖², e_a, ω_r, ω_l, v_t, ω_t]` of 7.1.1.3, or the body-frame set: [`features`]),
+//! predicts with one GP per (N, output) the first input `u_i = (ω_dr, ω_dl)` and the
 //! compute time `T_i` of every candidate horizon N_i ∈ {10, 30, 60, 100} (7.1.1), and picks
 //! (eq. 7.2.1)
 //!
@@ -13,7 +14,8 @@
 //! ([`select`]). This crate holds everything that is not the network:
 //! - [`dataset`]: training samples from the real NMPC solver, Algorithm 2 (random
 //!   configurations evolved for some steps) and Algorithm 3 (educated: around a target
-//!   trajectory with the spread of Table 7.1), generated in parallel and seeded ([`generate`]),
+//!   trajectory with the spread of Table 7.1, as independent draws or in closed loop),
+//!   generated in parallel and seeded ([`generate`]),
 //!   read and written as CSV with a metadata header ([`csv`]);
 //! - [`fit`]: the 12 GPs of the bank from a dataset, and [`validation`]: MSE/RMSE in the layout
 //!   of Tables 7.3/7.4 and predicted-versus-true plots ([`svg`]);

@@ -13,8 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, Split};
 use crate::error::AllocatorError;
-use crate::features::FEATURE_NAMES;
-use crate::fit::FEATURE_DIM;
+use crate::features::FeatureSet;
 use crate::select::Candidate;
 
 /// Version of the model file written by [`AllocatorModel::to_bytes`].
@@ -26,7 +25,10 @@ pub const MODEL_FILE_VERSION: u32 = 1;
 pub struct ModelMeta {
     /// Candidate horizons, strictly ascending.
     pub horizons: Vec<u16>,
-    /// GP input order; must equal [`FEATURE_NAMES`].
+    /// The GPs' inputs (files without it are `thesis`).
+    #[serde(default)]
+    pub feature_set: FeatureSet,
+    /// GP input order; must equal the set's [`FeatureSet::names`].
     pub feature_names: Vec<String>,
     /// Predicted times are onboard times: measured × this.
     pub cpu_factor: f64,
@@ -39,12 +41,13 @@ pub struct ModelMeta {
 }
 
 impl ModelMeta {
-    /// The metadata of a bank fitted on `ds` (every horizon of the dataset).
-    pub fn for_dataset(ds: &Dataset, notes: impl Into<String>) -> Self {
+    /// The metadata of a bank fitted on `ds` (every horizon of the dataset) with `set`.
+    pub fn for_dataset(ds: &Dataset, set: FeatureSet, notes: impl Into<String>) -> Self {
         let count = |split: Split| ds.samples.iter().filter(|s| s.split == split).count();
         Self {
             horizons: ds.horizons(),
-            feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+            feature_set: set,
+            feature_names: set.names().iter().map(|s| s.to_string()).collect(),
             cpu_factor: ds.meta.cpu_factor,
             nmpc: ds.meta.nmpc,
             ddr: ds.meta.ddr,
@@ -92,7 +95,7 @@ fn key(horizon: u16, output: GpOutput) -> GpKey {
 
 impl AllocatorModel {
     /// Checks: horizons non-empty and strictly ascending, feature names those of this build,
-    /// `cpu_factor` finite and > 0, bank dimension 6, and the bank holds exactly the three
+    /// `cpu_factor` finite and > 0, bank dimension that of the feature set, and the bank holds exactly the three
     /// outputs of every horizon (nothing else).
     pub fn new(meta: ModelMeta, bank: GpBank) -> Result<Self, AllocatorError> {
         if meta.horizons.is_empty() {
@@ -106,17 +109,19 @@ impl AllocatorModel {
                 format!("{:?} (must be strictly ascending)", meta.horizons),
             ));
         }
-        if meta
-            .feature_names
+        if meta.feature_names.iter().map(String::as_str).ne(meta
+            .feature_set
+            .names()
             .iter()
-            .map(String::as_str)
-            .ne(FEATURE_NAMES)
+            .copied())
         {
             return Err(AllocatorError::invalid(
                 "meta.feature_names",
                 format!(
-                    "{:?} (this build computes {:?})",
-                    meta.feature_names, FEATURE_NAMES
+                    "{:?} (this build computes {:?} for {:?})",
+                    meta.feature_names,
+                    meta.feature_set.names(),
+                    meta.feature_set
                 ),
             ));
         }
@@ -126,12 +131,14 @@ impl AllocatorModel {
                 format!("{} (must be finite and > 0)", meta.cpu_factor),
             ));
         }
-        if bank.dim() != FEATURE_DIM {
+        if bank.dim() != meta.feature_set.dim() {
             return Err(AllocatorError::invalid(
                 "bank",
                 format!(
-                    "input dimension {} (features have {FEATURE_DIM})",
-                    bank.dim()
+                    "input dimension {} ({:?} features have {})",
+                    bank.dim(),
+                    meta.feature_set,
+                    meta.feature_set.dim()
                 ),
             ));
         }
@@ -240,7 +247,7 @@ impl Predictor {
     pub fn predict(
         &mut self,
         model: &AllocatorModel,
-        features: &[f64; FEATURE_DIM],
+        features: &[f64],
         out: &mut Vec<Candidate>,
     ) -> Result<(), AllocatorError> {
         if model.meta.horizons != self.horizons || model.bank.len() != self.means.len() {

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, Split};
 use crate::error::AllocatorError;
+use crate::features::FeatureSet;
 use crate::fit::targets_of;
 
 /// One horizon's errors; arrays in (ω_dr \[rad/s\], ω_dl \[rad/s\], T \[s\]) order.
@@ -40,14 +41,22 @@ pub struct ValidationReport {
     pub points: Vec<(GpKey, Vec<(f64, f64)>)>,
 }
 
-/// Predicts every sample of `split` with the bank's model of its horizon and output.
+/// Predicts every sample of `split` (inputs of `set`, which the bank must have been fitted
+/// on) with the bank's model of its horizon and output.
 /// Horizons without samples in `split` are left out; every horizon that has some must be in
 /// the bank.
 pub fn validate_bank(
     bank: &GpBank,
     ds: &Dataset,
+    set: FeatureSet,
     split: Split,
 ) -> Result<ValidationReport, AllocatorError> {
+    if bank.dim() != set.dim() {
+        return Err(AllocatorError::invalid(
+            "feature set",
+            format!("{set:?} has {} inputs, the bank {}", set.dim(), bank.dim()),
+        ));
+    }
     let mut ws = bank.workspace();
     let mut rows = Vec::new();
     let mut points = Vec::new();
@@ -75,7 +84,7 @@ pub fn validate_bank(
             let (mut sum_sq, mut max_abs) = (0.0, 0.0f64);
             for s in ds.select(h, split) {
                 let truth = targets_of(s)[j];
-                let pred = model.predict_mean(&s.features, &mut ws)?;
+                let pred = model.predict_mean(s.input(set).as_slice(), &mut ws)?;
                 let e = truth - pred;
                 sum_sq += e * e;
                 max_abs = max_abs.max(e.abs());

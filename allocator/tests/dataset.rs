@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use atoc_allocator::csv::{COLUMNS, read_csv, write_csv};
 use atoc_allocator::dataset::DATASET_VERSION;
+use atoc_allocator::features::FeatureSet;
 use atoc_allocator::generate::{
     GenerateContext, GeneratorConfig, educated_point_index, generate, plan_groups,
 };
@@ -295,6 +296,10 @@ fn features_bounds_and_random_starts() {
         let x = DdrState::from(s.state);
         let t = TargetState::from_array(s.target);
         assert_eq!(s.features, Features::new(&x, &t).gp_input());
+        // A sample's inputs are those the agent computes from the same state and target.
+        for set in [FeatureSet::Thesis, FeatureSet::BodyFrame] {
+            assert_eq!(s.input(set), Features::new(&x, &t).input(set));
+        }
         for u in [s.omega_dr_radps, s.omega_dl_radps] {
             assert!((lo..=hi).contains(&u), "{u}");
         }
@@ -605,7 +610,7 @@ fn educated_spread_matches_table_7_1() {
 fn validate_rejects_bad_configs() {
     assert!(GeneratorConfig::default().validate().is_ok());
     type Edit = fn(&mut GeneratorConfig);
-    let edits: [(&str, Edit); 19] = [
+    let edits: [(&str, Edit); 20] = [
         ("no horizons", |c| c.horizons.clear()),
         ("horizon 0", |c| c.horizons = vec![0, 10]),
         ("horizon 201", |c| c.horizons = vec![201]),
@@ -625,6 +630,7 @@ fn validate_rejects_bad_configs() {
         ("integral", |c| c.random.integral_max_rad = f64::NAN),
         ("per point", |c| c.educated.samples_per_point = 0),
         ("sigma", |c| c.educated.sigma[4] = -1e-3),
+        ("target sigma", |c| c.educated.target_sigma[1] = f64::NAN),
     ];
     let bad = edits.map(|(what, edit)| {
         let mut c = GeneratorConfig::default();
@@ -945,5 +951,109 @@ fn default_size_generation() {
         "default generation: {} solves in {wall_s:.1} s on {workers} workers; CSV {} MB{line}",
         ds.samples.len(),
         buf.len() / 1_000_000
+    );
+}
+
+fn closed_loop_cfg(target_sigma: [f64; 5]) -> GeneratorConfig {
+    GeneratorConfig {
+        educated_fraction: 1.0,
+        samples_per_horizon: 30,
+        educated: atoc_allocator::generate::EducatedConfig {
+            samples_per_point: 6,
+            closed_loop: true,
+            target_sigma,
+            ..Default::default()
+        },
+        ..small_cfg()
+    }
+}
+
+#[test]
+fn closed_loop_points_are_a_replayable_chase() {
+    let traj = trajectory();
+    let clock = NoClock;
+    let cfg = closed_loop_cfg([0.0; 5]);
+    let ds = generate(&cfg, &ctx(&traj, &clock, 2)).unwrap();
+    let again = generate(&cfg, &ctx(&traj, &clock, 1)).unwrap();
+    assert_eq!(without_times(&ds), without_times(&again));
+    let model = DdrModel::new(DdrParams::thesis()).unwrap();
+    let mut solver = NmpcSolver::new(model.clone(), NmpcConfig::default()).unwrap();
+    let points = cfg.educated_points();
+    assert_eq!(points, 5);
+    for p in 0..points {
+        let at = |h: u16| -> Vec<&Sample> {
+            ds.samples
+                .iter()
+                .filter(|s| s.group == p && s.horizon == h)
+                .collect()
+        };
+        let (a, b) = (at(5), at(10));
+        assert_eq!((a.len(), b.len()), (6, 6));
+        let ti = educated_point_index(p, points, traj.len());
+        let mut prev: [Vec<f64>; 2] = Default::default();
+        for j in 0..6 {
+            let (sa, sb) = (a[j], b[j]);
+            assert_eq!(sa.generator, Generator::ClosedLoop);
+            // One robot: both horizons are solved at the same state and target.
+            assert_eq!((sa.state, sa.target), (sb.state, sb.target));
+            assert_eq!(sa.target, traj[ti + j].to_array(), "no target noise");
+            let x = DdrState::from(sa.state);
+            let target = TargetState::from_array(sa.target);
+            let mut next = Vec::new();
+            for (k, s) in [sa, sb].into_iter().enumerate() {
+                let n = usize::from(s.horizon);
+                let warm: Vec<f64> = if j == 0 {
+                    // The first solve starts from the input that keeps pace with the target.
+                    let ddr = DdrParams::thesis();
+                    let w = unicycle::uni2ddr(
+                        traj[ti].v_mps,
+                        traj[ti].omega_radps,
+                        ddr.wheel_radius_m,
+                        ddr.axle_length_m,
+                    );
+                    (0..n)
+                        .flat_map(|_| [w[0].clamp(-10.0, 10.0), w[1].clamp(-10.0, 10.0)])
+                        .collect()
+                } else {
+                    let mut w = vec![0.0; 2 * n];
+                    shift_warm_start(&prev[k], &mut w);
+                    w
+                };
+                let sol = solver
+                    .solve(&x, &target, n, WarmStart::Sequence(&warm), &NoClock)
+                    .unwrap();
+                assert_eq!([s.omega_dr_radps, s.omega_dl_radps], sol.first_input());
+                next.push(
+                    model
+                        .step(&x, &WheelInput::new(sol.inputs[0], sol.inputs[1]), TS_S)
+                        .unwrap(),
+                );
+                prev[k] = sol.inputs;
+            }
+            // The robot moved on with the first input of one of the two horizons.
+            if j + 1 < 6 {
+                let x1 = DdrState::from(a[j + 1].state);
+                assert!(next.contains(&x1), "step {j} of point {p}");
+            }
+        }
+    }
+    // With target noise the solver sees a perturbed target, still the same for all horizons.
+    let noisy = generate(
+        &closed_loop_cfg([0.01, 0.01, 0.02, 0.02, 0.1]),
+        &ctx(&traj, &clock, 2),
+    )
+    .unwrap();
+    let first = noisy
+        .samples
+        .iter()
+        .find(|s| s.group == 0 && s.step == 0)
+        .unwrap();
+    assert_ne!(first.target, traj[0].to_array());
+    assert!(
+        first
+            .target
+            .iter()
+            .zip(traj[0].to_array())
+            .all(|(a, b)| (a - b).abs() < 0.6)
     );
 }

@@ -1,6 +1,7 @@
 //! The bank fit (fit.rs) and its validation (validation.rs) on a synthetic dataset whose
 //! outputs are a known smooth function of the features plus Gaussian noise of known variance.
 
+use atoc_allocator::features::{FeatureSet, Features};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use approx::assert_relative_eq;
@@ -72,18 +73,72 @@ fn synthetic(horizons: &[u16], n: usize, seed: u64) -> Dataset {
         }
     }
     Dataset {
-        meta: DatasetMeta {
-            version: DATASET_VERSION,
-            generator: GeneratorConfig {
-                seed,
-                horizons: horizons.to_vec(),
-                ..GeneratorConfig::default()
-            },
-            nmpc: NmpcConfig::default(),
-            ddr: DdrParams::thesis(),
-            cpu_factor: 1.0,
-            notes: "synthetic".into(),
+        meta: meta(horizons, seed),
+        samples,
+    }
+}
+
+fn meta(horizons: &[u16], seed: u64) -> DatasetMeta {
+    DatasetMeta {
+        version: DATASET_VERSION,
+        generator: GeneratorConfig {
+            seed,
+            horizons: horizons.to_vec(),
+            ..GeneratorConfig::default()
         },
+        nmpc: NmpcConfig::default(),
+        ddr: DdrParams::thesis(),
+        cpu_factor: 1.0,
+        notes: "synthetic".into(),
+    }
+}
+
+/// Random robot poses with the target within 3 cm; the robot turns toward the side the
+/// target is on: ω_dr = −ω_dl = 5·tanh(y_b / 1 cm), as the NMPC's saturating first input
+/// does near the target. The thesis features see only the distance, not the side.
+fn directional(n: usize, seed: u64) -> Dataset {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, 0.05).unwrap();
+    let samples = (0..n)
+        .map(|i| {
+            let (x, y) = (rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0));
+            let theta: f64 = rng.random_range(-3.1..3.1);
+            let (xb, yb): (f64, f64) =
+                (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
+            let (s, c) = theta.sin_cos();
+            let mut state = [0.0; 9];
+            state[..3].copy_from_slice(&[x, y, theta]);
+            let target = [
+                x + c * xb - s * yb,
+                y + s * xb + c * yb,
+                theta + rng.random_range(-0.2..0.2),
+                0.2,
+                0.0,
+            ];
+            let turn = 5.0 * (yb / 0.01).tanh() + noise.sample(&mut rng);
+            Sample {
+                group: i as u32,
+                generator: Generator::Educated,
+                split: if i % 5 == 0 {
+                    Split::Validation
+                } else {
+                    Split::Train
+                },
+                horizon: 30,
+                step: 0,
+                state,
+                target,
+                features: Features::from_arrays(&state, &target).gp_input(),
+                omega_dr_radps: turn,
+                omega_dl_radps: -turn,
+                solve_time_s: 1e-3 + 1e-5 * noise.sample(&mut rng),
+                iterations: 5,
+                converged: true,
+            }
+        })
+        .collect();
+    Dataset {
+        meta: meta(&[30], seed),
         samples,
     }
 }
@@ -111,7 +166,7 @@ fn ticking(counter: &AtomicU64) -> impl Fn() -> f64 + Sync + '_ {
 #[test]
 fn training_matrix_is_the_rows_of_one_horizon_and_split() {
     let ds = synthetic(&[10, 30], 20, 1);
-    let (x, y) = training_matrix(&ds, 30, Split::Train);
+    let (x, y) = training_matrix(&ds, FeatureSet::Thesis, 30, Split::Train);
     let rows: Vec<&Sample> = ds
         .samples
         .iter()
@@ -125,9 +180,9 @@ fn training_matrix_is_the_rows_of_one_horizon_and_split() {
         assert_eq!(y[1][i], s.omega_dl_radps);
         assert_eq!(y[2][i], s.solve_time_s);
     }
-    let (xv, yv) = training_matrix(&ds, 30, Split::Validation);
+    let (xv, yv) = training_matrix(&ds, FeatureSet::Thesis, 30, Split::Validation);
     assert_eq!((xv.len(), yv[2].len()), (6 * 8, 8));
-    let (xe, ye) = training_matrix(&ds, 60, Split::Train);
+    let (xe, ye) = training_matrix(&ds, FeatureSet::Thesis, 60, Split::Train);
     assert!(xe.is_empty() && ye.iter().all(Vec::is_empty));
 }
 
@@ -136,7 +191,7 @@ fn fit_validate_recovers_the_noise_variance() {
     let ds = synthetic(&[10, 30], 400, 7);
     let counter = AtomicU64::new(0);
     let clock = ticking(&counter);
-    let out = fit_bank(&ds, &tiny_cfg(), 1, &clock).unwrap();
+    let out = fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &clock).unwrap();
 
     // 3 GPs per horizon, in bank order, each on that horizon's 240 training samples.
     let keys: Vec<GpKey> = [10u32, 30]
@@ -156,7 +211,7 @@ fn fit_validate_recovers_the_noise_variance() {
     // Start, 2 reads per model (6 of them), end.
     assert_eq!(out.fit_wall_s, 13.0);
 
-    let rep = validate_bank(&out.bank, &ds, Split::Validation).unwrap();
+    let rep = validate_bank(&out.bank, &ds, FeatureSet::Thesis, Split::Validation).unwrap();
     assert_eq!(rep.split, Split::Validation);
     assert_eq!(
         rep.rows.iter().map(|r| r.horizon).collect::<Vec<_>>(),
@@ -198,7 +253,7 @@ fn fit_validate_recovers_the_noise_variance() {
     }
 
     // The training error is the noise too, slightly below it (the fit saw these points).
-    let train = validate_bank(&out.bank, &ds, Split::Train).unwrap();
+    let train = validate_bank(&out.bank, &ds, FeatureSet::Thesis, Split::Train).unwrap();
     for (t, v) in train.rows.iter().zip(&rep.rows) {
         assert_eq!(t.n, 240);
         assert!(t.mse[0] < 1.6 * v.mse[0]);
@@ -229,8 +284,8 @@ fn fit_validate_recovers_the_noise_variance() {
 #[test]
 fn the_bank_does_not_depend_on_workers() {
     let ds = synthetic(&[10, 30], 120, 3);
-    let a = fit_bank(&ds, &tiny_cfg(), 1, &NoClock).unwrap();
-    let b = fit_bank(&ds, &tiny_cfg(), 6, &NoClock).unwrap();
+    let a = fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock).unwrap();
+    let b = fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 6, &NoClock).unwrap();
     assert_eq!(a.bank.to_bytes(), b.bank.to_bytes());
     assert_eq!(a.per_model, b.per_model);
     assert_eq!(a.fit_wall_s, 0.0);
@@ -245,19 +300,19 @@ fn fit_errors() {
         .filter(|s| s.horizon == 30)
         .for_each(|s| s.split = Split::Validation);
     assert!(matches!(
-        fit_bank(&ds, &tiny_cfg(), 1, &NoClock),
+        fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock),
         Err(AllocatorError::Empty(m)) if m.contains("N=30")
     ));
     ds.samples.clear();
     assert!(matches!(
-        fit_bank(&ds, &tiny_cfg(), 1, &NoClock),
+        fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock),
         Err(AllocatorError::Empty(_))
     ));
     // A non-finite feature is the GP crate's error, tagged with the horizon.
     let mut ds = synthetic(&[10], 30, 5);
     ds.samples[2].features[2] = f64::NAN; // a training sample
     assert!(matches!(
-        fit_bank(&ds, &tiny_cfg(), 1, &NoClock),
+        fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock),
         Err(AllocatorError::Fit { horizon: 10, .. })
     ));
 }
@@ -265,18 +320,61 @@ fn fit_errors() {
 #[test]
 fn validation_errors() {
     let small = synthetic(&[10], 60, 6);
-    let bank = fit_bank(&small, &tiny_cfg(), 1, &NoClock).unwrap().bank;
+    let bank = fit_bank(&small, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock)
+        .unwrap()
+        .bank;
     // Validating a horizon the bank does not have.
     let other = synthetic(&[10, 30], 20, 6);
     assert!(matches!(
-        validate_bank(&bank, &other, Split::Validation),
+        validate_bank(&bank, &other, FeatureSet::Thesis, Split::Validation),
         Err(AllocatorError::Gp(atoc_gp::GpError::MissingKey(_)))
     ));
     // No samples of the split at all.
     let mut none = small.clone();
     none.samples.iter_mut().for_each(|s| s.split = Split::Train);
     assert!(matches!(
-        validate_bank(&bank, &none, Split::Validation),
+        validate_bank(&bank, &none, FeatureSet::Thesis, Split::Validation),
         Err(AllocatorError::Empty(_))
+    ));
+}
+
+#[test]
+fn body_frame_features_learn_the_side_the_thesis_features_cannot_see() {
+    let ds = directional(500, 21);
+    let mse = |set| {
+        let bank = fit_bank(&ds, set, &tiny_cfg(), 2, &NoClock).unwrap().bank;
+        validate_bank(&bank, &ds, set, Split::Validation)
+            .unwrap()
+            .rows[0]
+            .mse[0]
+    };
+    let variance = {
+        let v: Vec<f64> = ds
+            .select(30, Split::Validation)
+            .map(|s| s.omega_dr_radps)
+            .collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+    };
+    let (thesis, body) = (mse(FeatureSet::Thesis), mse(FeatureSet::BodyFrame));
+    assert!(
+        thesis > 0.5 * variance,
+        "thesis {thesis} vs variance {variance}"
+    );
+    assert!(
+        body < 0.05 * variance,
+        "body frame {body} vs variance {variance}"
+    );
+}
+
+#[test]
+fn a_bank_of_one_feature_set_is_refused_on_the_inputs_of_another() {
+    let ds = directional(60, 3);
+    let bank = fit_bank(&ds, FeatureSet::Thesis, &tiny_cfg(), 1, &NoClock)
+        .unwrap()
+        .bank;
+    assert!(matches!(
+        validate_bank(&bank, &ds, FeatureSet::BodyFrame, Split::Validation),
+        Err(AllocatorError::Invalid { .. })
     ));
 }

@@ -1,6 +1,7 @@
 //! The model file: round trip, strict decoding, the checks of `AllocatorModel::new`, and the
 //! allocation-free predictor against the bank's own means.
 
+use atoc_allocator::features::FeatureSet;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -121,8 +122,10 @@ fn tiny_cfg() -> GpConfig {
 }
 
 fn model_for(ds: &Dataset) -> AllocatorModel {
-    let bank = fit_bank(ds, &tiny_cfg(), 3, &NoClock).unwrap().bank;
-    AllocatorModel::new(ModelMeta::for_dataset(ds, "test"), bank).unwrap()
+    let bank = fit_bank(ds, FeatureSet::Thesis, &tiny_cfg(), 3, &NoClock)
+        .unwrap()
+        .bank;
+    AllocatorModel::new(ModelMeta::for_dataset(ds, FeatureSet::Thesis, "test"), bank).unwrap()
 }
 
 fn model() -> AllocatorModel {
@@ -168,7 +171,7 @@ fn with_version(bytes: &[u8], v: &str) -> Vec<u8> {
 #[test]
 fn meta_for_dataset() {
     let ds = synthetic(&[30, 10], 8, 0.0);
-    let m = ModelMeta::for_dataset(&ds, "n");
+    let m = ModelMeta::for_dataset(&ds, FeatureSet::Thesis, "n");
     assert_eq!(m.horizons, [10, 30]);
     assert_eq!(m.feature_names, FEATURE_NAMES);
     assert_eq!((m.n_train, m.n_validation), (12, 4));
@@ -366,7 +369,7 @@ fn keys(horizons: &[u32]) -> Vec<GpKey> {
 
 #[test]
 fn new_checks_the_bank_against_the_meta() {
-    let meta = ModelMeta::for_dataset(&synthetic(&[10, 30], 4, 0.0), "");
+    let meta = ModelMeta::for_dataset(&synthetic(&[10, 30], 4, 0.0), FeatureSet::Thesis, "");
     assert!(AllocatorModel::new(meta.clone(), bank_of(&keys(&[10, 30]), 6)).is_ok());
 
     let invalid = |meta: ModelMeta, bank: GpBank| {
@@ -414,4 +417,30 @@ fn new_checks_the_bank_against_the_meta() {
         },
         bank(),
     );
+}
+
+#[test]
+fn the_feature_set_is_part_of_the_model() {
+    let ds = synthetic(&[10, 30], 4, 0.0);
+    let body = ModelMeta::for_dataset(&ds, FeatureSet::BodyFrame, "");
+    assert_eq!(body.feature_names, FeatureSet::BodyFrame.names());
+    let m = AllocatorModel::new(body.clone(), bank_of(&keys(&[10, 30]), 8)).unwrap();
+    let back = AllocatorModel::from_bytes(&m.to_bytes()).unwrap();
+    assert_eq!(back.meta.feature_set, FeatureSet::BodyFrame);
+    // 8 body-frame inputs against a 6-input bank, or thesis names on a body-frame set.
+    assert!(AllocatorModel::new(body.clone(), bank_of(&keys(&[10, 30]), 6)).is_err());
+    let mut names = body;
+    names.feature_names = FeatureSet::Thesis
+        .names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    assert!(AllocatorModel::new(names, bank_of(&keys(&[10, 30]), 8)).is_err());
+    // A file written before feature sets existed has no `feature_set`: it is `thesis`.
+    let thesis = model_for(&synthetic(&[10], 24, 0.0));
+    let s = String::from_utf8(thesis.to_bytes()).unwrap();
+    let old = s.replacen("\"feature_set\":\"thesis\",", "", 1);
+    assert_ne!(old, s);
+    let back = AllocatorModel::from_bytes(old.as_bytes()).unwrap();
+    assert_eq!(back.meta.feature_set, FeatureSet::Thesis);
 }

@@ -22,6 +22,11 @@ use crate::error::NmpcError;
 /// speed by under 2 % (`c_v (v_t−v)² + 2r (v/r_w)²` is minimal at `v ≈ 0.983 v_t`), which
 /// the position term corrects; it also makes every stage's input Hessian positive definite
 /// so the last input is never free.
+///
+/// In closed loop, with camera noise on the target, that `r` lets the first input chatter
+/// between the bounds (a third of the periods jump by more than 10 rad/s), which J_ωd (6.3.5)
+/// is meant to prevent; the shipped `atoc run` config sets `r = 0.1` for the agent, which
+/// tracks as well and gives a command the allocator can predict (docs/allocator.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NmpcWeights {

@@ -2,6 +2,7 @@
 //! The robot, the NMPC and the CPU factor are not here: they come from the run config's
 //! `[agent]` (the model must be trained for the agent that will use it).
 
+use atoc_allocator::features::FeatureSet;
 use atoc_allocator::generate::GeneratorConfig;
 use atoc_gp::GpConfig;
 use serde::{Deserialize, Serialize};
@@ -15,20 +16,34 @@ pub struct TrainConfig {
     /// Scenarios whose ground projection Algorithm 3 samples around (built-in names or files).
     pub scenarios: Vec<String>,
     pub generator: GeneratorConfig,
+    /// The GPs' inputs: `thesis` (7.1.1.3) or `body_frame` (atoc_allocator::features).
+    pub features: FeatureSet,
     pub gp: GpConfig,
     /// Threads for generation and fitting (0: the machine's cores).
     pub workers: usize,
 }
 
-/// The GP fit of `atoc train`: atoc-gp's defaults with a 1000-point hyperparameter subset
+/// The GP fit of `atoc train`: atoc-gp's defaults with an 800-point hyperparameter subset
 /// and one start (after the screening of starts on 400 points). On the allocator's data the
 /// exact marginal likelihood of 2000 points with 3 starts took ≈ 2 CPU-minutes per GP, 12 GPs
-/// ≈ 10 min on 2 cores, against the 120 s budget; 1000 points are 8× cheaper per evaluation.
+/// ≈ 10 min on 2 cores, against the 120 s budget. On the closed-loop data 1000 points took
+/// 99–166 s for the 12 and 800 points 107 s, with the same validation errors.
 pub fn default_gp() -> GpConfig {
     let mut gp = GpConfig::default();
-    gp.fit.subset_size = 1000;
+    gp.fit.subset_size = 800;
     gp.fit.restarts = 1;
     gp
+}
+
+/// The generator of `atoc train`: Algorithm 3 in closed loop (40 periods per point, the
+/// target seen through camera-like noise) instead of the thesis's independent draws. Measured
+/// on the thesis scenario (docs/allocator.md): regret against the oracle 1010 % → 93 %.
+pub fn default_generator() -> GeneratorConfig {
+    let mut g = GeneratorConfig::default();
+    g.educated.samples_per_point = 40;
+    g.educated.closed_loop = true;
+    g.educated.target_sigma = [0.005, 0.005, 0.02, 0.02, 0.1];
+    g
 }
 
 impl Default for TrainConfig {
@@ -43,7 +58,8 @@ impl Default for TrainConfig {
             ]
             .map(String::from)
             .to_vec(),
-            generator: GeneratorConfig::default(),
+            generator: default_generator(),
+            features: FeatureSet::BodyFrame,
             gp: default_gp(),
             workers: 0,
         }

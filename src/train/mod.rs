@@ -12,13 +12,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use atoc_allocator::csv;
 use atoc_allocator::dataset::{DATASET_VERSION, Dataset, DatasetMeta, Split};
+use atoc_allocator::features::FeatureSet;
 use atoc_allocator::fit::{FitSummary, fit_bank};
 use atoc_allocator::generate::{GenerateContext, generate};
 use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
 use atoc_allocator::svg::{Panel, scatter_svg};
 use atoc_allocator::validation::{ValidationReport, ValidationRow, validate_bank};
-use atoc_allocator::{csv, features::FEATURE_NAMES};
 use atoc_gp::{GpKey, GpOutput};
 use atoc_nmpc::TargetState;
 use clap::Args;
@@ -52,9 +53,17 @@ pub struct TrainArgs {
     /// Samples per horizon (overrides the config and --quick).
     #[arg(long)]
     pub samples: Option<u32>,
+    /// The GPs' inputs, `thesis` or `body_frame` (overrides the config).
+    #[arg(long, value_parser = parse_feature_set)]
+    pub features: Option<FeatureSet>,
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
+}
+
+fn parse_feature_set(s: &str) -> Result<FeatureSet, String> {
+    serde_json::from_value(serde_json::Value::String(s.into()))
+        .map_err(|_| format!("{s:?}: expected thesis or body_frame"))
 }
 
 /// What `validation.json` holds.
@@ -65,6 +74,7 @@ pub struct TrainReport {
     pub generation_wall_s: Option<f64>,
     pub n_train: usize,
     pub n_validation: usize,
+    pub features: FeatureSet,
     pub fit_wall_s: f64,
     /// Median wall time of one period's 12 (or len(bank)) predictive means [µs].
     pub predict_means_us: f64,
@@ -227,6 +237,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     if let Some(s) = args.seed {
         cfg.generator.seed = s;
     }
+    if let Some(f) = args.features {
+        cfg.features = f;
+    }
     if let Some(n) = args.samples {
         cfg.generator.samples_per_horizon = n;
     }
@@ -239,32 +252,19 @@ pub fn run(args: &TrainArgs) -> Result<()> {
 
     let clock = WallClock::new();
     let started = Instant::now();
-    let fitted = fit_bank(&ds, &cfg.gp, workers(&cfg), &clock).context("fitting the GPs")?;
+    let fitted =
+        fit_bank(&ds, cfg.features, &cfg.gp, workers(&cfg), &clock).context("fitting the GPs")?;
     let fit_wall_s = started.elapsed().as_secs_f64();
-    let n_train = ds
-        .samples
-        .iter()
-        .filter(|s| s.split == Split::Train)
-        .count();
-    let n_validation = ds.samples.len() - n_train;
     let horizons = ds.horizons();
-    let meta = ModelMeta {
-        horizons: horizons.clone(),
-        feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
-        cpu_factor: ds.meta.cpu_factor,
-        nmpc: ds.meta.nmpc,
-        ddr: ds.meta.ddr,
-        dataset_seed: ds.meta.generator.seed,
-        n_train,
-        n_validation,
-        notes: ds.meta.notes.clone(),
-    };
+    let meta = ModelMeta::for_dataset(&ds, cfg.features, ds.meta.notes.clone());
+    let (n_train, n_validation) = (meta.n_train, meta.n_validation);
     let model = AllocatorModel::new(meta, fitted.bank.clone()).context("assembling the model")?;
     let model_path = args.out.join("allocator-model.json");
     std::fs::write(&model_path, model.to_bytes())
         .with_context(|| format!("writing {}", model_path.display()))?;
 
-    let val = validate_bank(&model.bank, &ds, Split::Validation).context("validation")?;
+    let val =
+        validate_bank(&model.bank, &ds, cfg.features, Split::Validation).context("validation")?;
     let predict_means_us = time_predictions(&model, &ds)?;
     for h in &horizons {
         write_plot(&args.out, *h, &val)?;
@@ -276,6 +276,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         generation_wall_s,
         n_train,
         n_validation,
+        features: cfg.features,
         fit_wall_s,
         predict_means_us,
         models: fitted.per_model.clone(),
@@ -347,7 +348,7 @@ fn time_predictions(model: &AllocatorModel, ds: &Dataset) -> Result<f64> {
     {
         let t0 = Instant::now();
         predictor
-            .predict(model, &s.features, &mut out)
+            .predict(model, s.input(model.meta.feature_set).as_slice(), &mut out)
             .context("predicting")?;
         times.push(t0.elapsed().as_secs_f64() * 1e6);
     }
