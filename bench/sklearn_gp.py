@@ -66,8 +66,32 @@ FEATURES = [
     "f_v_t_mps",
     "f_omega_t_radps",
 ]
+# atoc_allocator::features::BODY_FRAME_NAMES, computed from the state and target columns.
+BODY_FRAME = [
+    "x_b_m",
+    "y_b_m",
+    "sin_heading_error",
+    "cos_heading_error",
+    "omega_r_radps",
+    "omega_l_radps",
+    "v_t_mps",
+    "omega_t_radps",
+]
+FEATURE_SETS = {"thesis": FEATURES, "body_frame": BODY_FRAME}
+RAW = [
+    "x_m",
+    "y_m",
+    "theta_rad",
+    "omega_r_radps",
+    "omega_l_radps",
+    "x_t_m",
+    "y_t_m",
+    "theta_t_rad",
+    "v_t_mps",
+    "omega_t_radps",
+]
 OUTPUTS = ["omega_dr_radps", "omega_dl_radps", "solve_time_s"]
-GENERATORS = {"random", "educated"}
+GENERATORS = {"random", "educated", "closed_loop"}
 SPLITS = {"train", "validation"}
 INT_COLUMNS = {"group", "horizon", "step", "iterations"}
 # Standardized-unit box of atoc-gp (gp/src/fit.rs `bounds`), as sklearn parameters.
@@ -87,20 +111,42 @@ class DatasetError(Exception):
 class Dataset:
     """Columns needed by the fit, as numpy arrays, plus the metadata header."""
 
-    def __init__(self, meta, horizon, split, x, y):
+    def __init__(self, meta, horizon, split, x, y, names=FEATURES):
         self.meta = meta
+        self.names = names  # GP input names, x's column order
         self.horizon = horizon  # (n,) int
         self.split = split  # (n,) bool: True = train
-        self.x = x  # (n, 6) features
+        self.x = x  # (n, len(names)) GP inputs
         self.y = y  # dict output -> (n,)
 
     def horizons(self):
         return sorted(set(int(h) for h in self.horizon))
 
 
-def parse_dataset(lines, source="<input>"):
+def body_frame(raw):
+    """atoc_allocator::features::Features::input(BodyFrame) of the RAW columns."""
+    c = {name: raw[:, k] for k, name in enumerate(RAW)}
+    dx, dy = c["x_t_m"] - c["x_m"], c["y_t_m"] - c["y_m"]
+    s, co = np.sin(c["theta_rad"]), np.cos(c["theta_rad"])
+    delta = c["theta_t_rad"] - c["theta_rad"]
+    return np.column_stack([
+        co * dx + s * dy,
+        -s * dx + co * dy,
+        np.sin(delta),
+        np.cos(delta),
+        c["omega_r_radps"],
+        c["omega_l_radps"],
+        c["v_t_mps"],
+        c["omega_t_radps"],
+    ])
+
+
+def parse_dataset(lines, source="<input>", features="thesis"):
     """Parses an iterable of text lines; raises DatasetError with the line number on any
-    deviation from the format (version line, meta JSON, exact header, 30 fields, types)."""
+    deviation from the format (version line, meta JSON, exact header, 30 fields, types).
+    `features` picks the GP inputs: the stored thesis columns or the body-frame set."""
+    if features not in FEATURE_SETS:
+        raise DatasetError(f"features {features!r} not in {sorted(FEATURE_SETS)}")
     it = iter(lines)
 
     def next_line(what):
@@ -136,7 +182,7 @@ def parse_dataset(lines, source="<input>"):
             f"(missing {missing}, unexpected {extra}, or a different order)"
         )
     col = {name: i for i, name in enumerate(HEADER)}
-    float_cols = [col[c] for c in FEATURES + OUTPUTS]
+    float_cols = [col[c] for c in FEATURES + RAW + OUTPUTS]
     horizon, split, rows = [], [], []
     for lineno, fields in enumerate(csv.reader(it), start=4):
         if not fields:
@@ -174,14 +220,16 @@ def parse_dataset(lines, source="<input>"):
     if not rows:
         raise DatasetError(f"{source}: no data rows")
     a = np.asarray(rows, dtype=np.float64)
-    nf = len(FEATURES)
-    y = {name: a[:, nf + k].copy() for k, name in enumerate(OUTPUTS)}
-    return Dataset(meta, np.asarray(horizon), np.asarray(split), a[:, :nf].copy(), y)
+    nf, nr = len(FEATURES), len(RAW)
+    y = {name: a[:, nf + nr + k].copy() for k, name in enumerate(OUTPUTS)}
+    x = a[:, :nf].copy() if features == "thesis" else body_frame(a[:, nf:nf + nr])
+    names = FEATURE_SETS[features]
+    return Dataset(meta, np.asarray(horizon), np.asarray(split), x, y, names)
 
 
-def read_dataset(path):
+def read_dataset(path, features="thesis"):
     with open(path, newline="", encoding="utf-8") as f:
-        return parse_dataset(f, source=path)
+        return parse_dataset(f, source=path, features=features)
 
 
 def standardizer(a):
@@ -219,7 +267,7 @@ def at_bounds(kernel, names):
     return hit
 
 
-def fit_one(x_tr, y_tr, x_va, y_va, args, log):
+def fit_one(x_tr, y_tr, x_va, y_va, args, log, names=FEATURES):
     """Fits and scores one GP; returns the JSON row without horizon/output."""
     n_total = len(y_tr)
     rng = np.random.default_rng(args.seed)
@@ -274,14 +322,14 @@ def fit_one(x_tr, y_tr, x_va, y_va, args, log):
         "n_fit_subset": int(len(sub)),
         "n_val": int(len(y_va)),
         "hyper": {
-            "length_scales": {f: float(v) for f, v in zip(FEATURES, ls)},
+            "length_scales": {f: float(v) for f, v in zip(names, ls)},
             "signal_std": float(math.sqrt(const.constant_value) * ys),
             "noise_std": float(math.sqrt(white.noise_level) * ys),
             "target_mean": ym,
             "target_std": ys,
             "log_marginal_likelihood_subset": float(hyper_gp.log_marginal_likelihood_value_),
             "log_marginal_likelihood_full": float(full_gp.log_marginal_likelihood_value_),
-            "at_bounds": at_bounds(kernel, FEATURES),
+            "at_bounds": at_bounds(kernel, names),
             "convergence_warnings": n_warn,
             "kernel_standardized": str(kernel),
         },
@@ -318,6 +366,7 @@ def run(ds, dataset_name, args, log, on_row=None):
             "max_train": args.max_train,
             "noise_floor": args.noise_floor,
             "threads": args.threads,
+            "features": args.features,
         },
         "dataset_meta": ds.meta,
         "complete": False,
@@ -328,7 +377,7 @@ def run(ds, dataset_name, args, log, on_row=None):
         tr, va = masks[h]
         for out in OUTPUTS:
             log(f"N={h} {out}: {int(tr.sum())} train, {int(va.sum())} validation")
-            r = fit_one(ds.x[tr], ds.y[out][tr], ds.x[va], ds.y[out][va], args, log)
+            r = fit_one(ds.x[tr], ds.y[out][tr], ds.x[va], ds.y[out][va], args, log, ds.names)
             result["total_fit_s"] += r["fit_hyper_s"] + r["fit_full_s"]
             result["rows"].append({"horizon": h, "output": out, **r})
             result["complete"] = len(result["rows"]) == len(horizons) * len(OUTPUTS)
@@ -496,6 +545,12 @@ def parse_args(argv):
         help="BLAS threads (default 1: OpenBLAS's threaded Cholesky was ~10x slower on the "
         "2 shared cores under load; try 2 on an idle machine)",
     )
+    p.add_argument(
+        "--features",
+        choices=sorted(FEATURE_SETS),
+        default="thesis",
+        help="GP inputs: the thesis's 7.1.1.3 columns, or body_frame (atoc train's default)",
+    )
     p.add_argument("--self-test", action="store_true", help="synthetic check, exit 1 on failure")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = p.parse_args(argv)
@@ -522,7 +577,7 @@ def main(argv=None):
             return self_test(args, log)
         created = not os.path.exists(args.out)
         try:
-            ds = read_dataset(args.dataset)
+            ds = read_dataset(args.dataset, args.features)
             with open(args.out, "a", encoding="utf-8"):
                 pass  # fail now, not after an hour of fitting, if --out is not writable
             result = run(ds, args.dataset, args, log, on_row=lambda r: write_json(args.out, r))
