@@ -16,27 +16,15 @@ use atoc_protocol::WireFormat;
 use clap::Args;
 use serde::Serialize;
 
-use crate::run::{self, RunArgs, RunSummary};
+use crate::run::{self, ChaseArgs, RunArgs, RunSummary};
 
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
     /// Model file from `atoc train`.
     #[arg(long, default_value = "atoc-train/allocator-model.json")]
     pub model: PathBuf,
-    /// Run configuration (default: the built-in one of `atoc run`).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Scenario (default: the config's, the thesis-like one).
-    #[arg(long)]
-    pub scenario: Option<String>,
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Simulated duration [s] (default: the scenario's).
-    #[arg(long)]
-    pub duration_s: Option<f64>,
-    /// Deterministic compute times instead of measured ones.
-    #[arg(long)]
-    pub modeled_timing: bool,
+    #[command(flatten)]
+    pub chase: ChaseArgs,
     /// Also run with the oracle's choices applied.
     #[arg(long)]
     pub oracle: bool,
@@ -124,11 +112,7 @@ pub fn run(args: &EvaluateArgs) -> Result<()> {
         .max()
         .context("model without horizons")?;
     let base = run::resolve_config(&RunArgs {
-        config: args.config.clone(),
-        scenario: args.scenario.clone(),
-        duration_s: args.duration_s,
-        seed: args.seed,
-        modeled_timing: args.modeled_timing,
+        chase: args.chase.clone(),
         ..RunArgs::default()
     })?;
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;

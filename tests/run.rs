@@ -1,15 +1,18 @@
 //! `atoc run` in-process: the embedded default parses, the chase works, and with modeled
 //! compute times the same seed gives the same run.
 
-use atoc::run::{DEFAULT_RUN_TOML, RunArgs, RunConfig, resolve_config, run_chase};
+use atoc::run::{ChaseArgs, DEFAULT_RUN_TOML, RunArgs, RunConfig, resolve_config, run_chase};
 use atoc_protocol::WireFormat;
 
 fn config(scenario: &str, duration_s: f64, seed: u64, modeled: bool) -> RunConfig {
     resolve_config(&RunArgs {
-        scenario: Some(scenario.into()),
-        duration_s: Some(duration_s),
-        seed: Some(seed),
-        modeled_timing: modeled,
+        chase: ChaseArgs {
+            scenario: Some(scenario.into()),
+            duration_s: Some(duration_s),
+            seed: Some(seed),
+            modeled_timing: modeled,
+            ..ChaseArgs::default()
+        },
         ..RunArgs::default()
     })
     .expect("config")

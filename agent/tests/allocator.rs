@@ -5,7 +5,6 @@
 use atoc_agent::config::{AllocatorApply, PolicyKind, TimingMode};
 use atoc_agent::{AgentConfig, AllocatorPolicy, DelayEstimator, Features, PlacementMode, Policy};
 use atoc_agent::{ConfigError, PolicyContext};
-use atoc_allocator::dataset::DATASET_VERSION;
 use atoc_allocator::features::FeatureSet;
 use atoc_allocator::fit::fit_bank;
 use atoc_allocator::generate::GeneratorConfig;
@@ -66,17 +65,15 @@ fn model(cfg: &AgentConfig) -> AllocatorModel {
         }
     }
     let ds = Dataset {
-        meta: DatasetMeta {
-            version: DATASET_VERSION,
-            generator: GeneratorConfig {
+        meta: DatasetMeta::new(
+            GeneratorConfig {
                 horizons: HORIZONS.to_vec(),
                 ..GeneratorConfig::default()
             },
-            nmpc: cfg.nmpc,
-            ddr: cfg.ddr,
-            cpu_factor: cfg.cpu_factor,
-            notes: String::new(),
-        },
+            cfg.nmpc,
+            cfg.ddr,
+            cfg.cpu_factor,
+        ),
         samples,
     };
     let gp = GpConfig {

@@ -92,6 +92,25 @@ pub struct DatasetMeta {
     pub notes: String,
 }
 
+impl DatasetMeta {
+    /// The metadata of a dataset of this format version, without notes.
+    pub fn new(
+        generator: GeneratorConfig,
+        nmpc: NmpcConfig,
+        ddr: DdrParams,
+        cpu_factor: f64,
+    ) -> Self {
+        Self {
+            version: DATASET_VERSION,
+            generator,
+            nmpc,
+            ddr,
+            cpu_factor,
+            notes: String::new(),
+        }
+    }
+}
+
 /// Samples plus the metadata they were made with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {

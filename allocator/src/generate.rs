@@ -69,7 +69,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::{DATASET_VERSION, Dataset, DatasetMeta, Generator, Sample, Split};
+use crate::dataset::{Dataset, DatasetMeta, Generator, Sample, Split};
 use crate::error::AllocatorError;
 use crate::features::Features;
 
@@ -639,16 +639,7 @@ impl Plan<'_, '_> {
         let target = ctx.trajectory[ti];
         let nominal = educated_nominal(&ctx.ddr, &target);
         let sd = cfg.educated.sigma;
-        let (lo, hi) = (ctx.nmpc.omega_min_radps, ctx.nmpc.omega_max_radps);
-        let (wr, wl) = (
-            nominal[idx::OMEGA_R].clamp(lo, hi),
-            nominal[idx::OMEGA_L].clamp(lo, hi),
-        );
-        let warms: Vec<Vec<f64>> = cfg
-            .horizons
-            .iter()
-            .map(|&n| (0..usize::from(n)).flat_map(|_| [wr, wl]).collect())
-            .collect();
+        let warms = self.pace_inputs(&nominal);
         let mut rng = stream(cfg.seed, TAG_EDUCATED, u64::from(point));
         let mut out = Vec::with_capacity(count as usize * cfg.horizons.len());
         for j in 0..count {
@@ -683,6 +674,21 @@ impl Plan<'_, '_> {
 }
 
 impl Plan<'_, '_> {
+    /// Per candidate horizon, the constant input of `nominal`'s wheel speeds (the pace that
+    /// keeps up with the target), clamped to the bounds: Algorithm 3's first warm start.
+    fn pace_inputs(&self, nominal: &[f64; 9]) -> Vec<Vec<f64>> {
+        let (lo, hi) = (self.ctx.nmpc.omega_min_radps, self.ctx.nmpc.omega_max_radps);
+        let (wr, wl) = (
+            nominal[idx::OMEGA_R].clamp(lo, hi),
+            nominal[idx::OMEGA_L].clamp(lo, hi),
+        );
+        self.cfg
+            .horizons
+            .iter()
+            .map(|&n| (0..usize::from(n)).flat_map(|_| [wr, wl]).collect())
+            .collect()
+    }
+
     /// Algorithm 3 in closed loop ([`EducatedConfig::closed_loop`]).
     fn run_closed_loop(
         &self,
@@ -700,17 +706,8 @@ impl Plan<'_, '_> {
             *v += s * normal(&mut rng);
         }
         let mut x = DdrState::from(xi);
-        let (lo, hi) = (ctx.nmpc.omega_min_radps, ctx.nmpc.omega_max_radps);
-        let (wr, wl) = (
-            nominal[idx::OMEGA_R].clamp(lo, hi),
-            nominal[idx::OMEGA_L].clamp(lo, hi),
-        );
-        // Per horizon: the last solution (the next warm start once shifted) and a buffer.
-        let mut sols: Vec<Vec<f64>> = cfg
-            .horizons
-            .iter()
-            .map(|&n| (0..usize::from(n)).flat_map(|_| [wr, wl]).collect())
-            .collect();
+        // Per horizon: the last solution (the next warm start once shifted).
+        let mut sols = self.pace_inputs(&nominal);
         let mut warm = Vec::new();
         let mut out = Vec::with_capacity(count as usize * cfg.horizons.len());
         for j in 0..count {
@@ -857,14 +854,7 @@ pub fn generate(cfg: &GeneratorConfig, ctx: &GenerateContext) -> Result<Dataset,
     let horizon_pos = |n: u16| cfg.horizons.iter().position(|&h| h == n);
     samples.sort_by_key(|s| (horizon_pos(s.horizon), s.group, s.step));
     Ok(Dataset {
-        meta: DatasetMeta {
-            version: DATASET_VERSION,
-            generator: cfg.clone(),
-            nmpc: ctx.nmpc,
-            ddr: ctx.ddr,
-            cpu_factor: ctx.cpu_factor,
-            notes: String::new(),
-        },
+        meta: DatasetMeta::new(cfg.clone(), ctx.nmpc, ctx.ddr, ctx.cpu_factor),
         samples,
     })
 }

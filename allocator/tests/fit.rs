@@ -4,14 +4,16 @@
 use atoc_allocator::features::{FeatureSet, Features};
 use std::sync::atomic::{AtomicU64, Ordering};
 
+mod common;
+use common::{feature_sample, tiny_gp};
+
 use approx::assert_relative_eq;
-use atoc_allocator::dataset::DATASET_VERSION;
 use atoc_allocator::fit::{fit_bank, training_matrix};
 use atoc_allocator::generate::GeneratorConfig;
 use atoc_allocator::validation::{ValidationReport, validate_bank};
 use atoc_allocator::{AllocatorError, Dataset, DatasetMeta, Generator, Sample, Split};
 use atoc_control::DdrParams;
-use atoc_gp::{FitConfig, GpConfig, GpKey, GpOutput, Solver};
+use atoc_gp::{GpConfig, GpKey, GpOutput};
 use atoc_nmpc::{NmpcConfig, NoClock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -46,30 +48,13 @@ fn synthetic(horizons: &[u16], n: usize, seed: u64) -> Dataset {
                 rng.random_range(-1.0..1.0),
             ];
             let f = truth(h, &features);
-            let y: Vec<f64> = f
-                .iter()
-                .zip(&noise)
-                .map(|(f, d)| f + d.sample(&mut rng))
-                .collect();
-            samples.push(Sample {
-                group: i as u32,
-                generator: Generator::Random,
-                split: if i % 5 < 2 {
-                    Split::Validation
-                } else {
-                    Split::Train
-                },
-                horizon: h,
-                step: 0,
-                state: [0.0; 9],
-                target: [0.0; 5],
-                features,
-                omega_dr_radps: y[0],
-                omega_dl_radps: y[1],
-                solve_time_s: y[2],
-                iterations: 5,
-                converged: true,
-            });
+            let y = std::array::from_fn(|k| f[k] + noise[k].sample(&mut rng));
+            let split = if i % 5 < 2 {
+                Split::Validation
+            } else {
+                Split::Train
+            };
+            samples.push(feature_sample(i as u32, split, h, features, y));
         }
     }
     Dataset {
@@ -79,18 +64,12 @@ fn synthetic(horizons: &[u16], n: usize, seed: u64) -> Dataset {
 }
 
 fn meta(horizons: &[u16], seed: u64) -> DatasetMeta {
-    DatasetMeta {
-        version: DATASET_VERSION,
-        generator: GeneratorConfig {
-            seed,
-            horizons: horizons.to_vec(),
-            ..GeneratorConfig::default()
-        },
-        nmpc: NmpcConfig::default(),
-        ddr: DdrParams::thesis(),
-        cpu_factor: 1.0,
-        notes: "synthetic".into(),
-    }
+    let generator = GeneratorConfig {
+        seed,
+        horizons: horizons.to_vec(),
+        ..GeneratorConfig::default()
+    };
+    DatasetMeta::new(generator, NmpcConfig::default(), DdrParams::thesis(), 1.0)
 }
 
 /// Random robot poses with the target within 3 cm; the robot turns toward the side the
@@ -145,17 +124,7 @@ fn directional(n: usize, seed: u64) -> Dataset {
 
 /// Exact GP with a short hyperparameter search: small and fast.
 fn tiny_cfg() -> GpConfig {
-    GpConfig {
-        fit: FitConfig {
-            subset_size: 250,
-            restarts: 1,
-            screen_size: 100,
-            max_iter: 60,
-            ..FitConfig::default()
-        },
-        solver: Solver::Cholesky,
-        ..GpConfig::default()
-    }
+    tiny_gp(250, 100, 60)
 }
 
 /// A clock that advances by 1 s on every read.

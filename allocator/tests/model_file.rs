@@ -1,19 +1,21 @@
 //! The model file: round trip, strict decoding, the checks of `AllocatorModel::new`, and the
 //! allocation-free predictor against the bank's own means.
 
+mod common;
+use common::{feature_sample, tiny_gp};
+
 use atoc_allocator::features::FeatureSet;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use atoc_allocator::dataset::DATASET_VERSION;
 use atoc_allocator::features::FEATURE_NAMES;
 use atoc_allocator::fit::fit_bank;
 use atoc_allocator::generate::GeneratorConfig;
 use atoc_allocator::model_file::{AllocatorModel, MODEL_FILE_VERSION, ModelMeta};
 use atoc_allocator::select::Candidate;
-use atoc_allocator::{AllocatorError, Dataset, DatasetMeta, Generator, Sample, Split};
+use atoc_allocator::{AllocatorError, Dataset, DatasetMeta, Split};
 use atoc_control::DdrParams;
-use atoc_gp::{FitConfig, GpBank, GpConfig, GpKey, GpModel, GpOutput, Hyperparams, Solver};
+use atoc_gp::{GpBank, GpConfig, GpKey, GpModel, GpOutput, Hyperparams, Solver};
 use atoc_nmpc::{NmpcConfig, NoClock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -69,56 +71,36 @@ fn synthetic(horizons: &[u16], n: usize, t_offset_s: f64) -> Dataset {
                 rng.random_range(-1.0..1.0),
             ];
             let k = f64::from(h) / 30.0;
-            samples.push(Sample {
-                group: i as u32,
-                generator: Generator::Educated,
-                split: if i % 4 == 0 {
-                    Split::Validation
-                } else {
-                    Split::Train
-                },
-                horizon: h,
-                step: 0,
-                state: [0.0; 9],
-                target: [0.0; 5],
-                features: x,
-                omega_dr_radps: k * (2.0 * x[0]).sin() + 0.2 * x[2] + rng.random_range(-0.05..0.05),
-                omega_dl_radps: (3.0 * x[1]).cos() + 0.1 * x[3] + rng.random_range(-0.05..0.05),
-                solve_time_s: t_offset_s + 1e-3 * k * (1.0 + x[0]) + rng.random_range(0.0..1e-4),
-                iterations: 3,
-                converged: true,
-            });
+            let y = [
+                k * (2.0 * x[0]).sin() + 0.2 * x[2] + rng.random_range(-0.05..0.05),
+                (3.0 * x[1]).cos() + 0.1 * x[3] + rng.random_range(-0.05..0.05),
+                t_offset_s + 1e-3 * k * (1.0 + x[0]) + rng.random_range(0.0..1e-4),
+            ];
+            let split = if i % 4 == 0 {
+                Split::Validation
+            } else {
+                Split::Train
+            };
+            samples.push(feature_sample(i as u32, split, h, x, y));
         }
     }
     Dataset {
-        meta: DatasetMeta {
-            version: DATASET_VERSION,
-            generator: GeneratorConfig {
+        meta: DatasetMeta::new(
+            GeneratorConfig {
                 seed: 99,
                 horizons: horizons.to_vec(),
                 ..GeneratorConfig::default()
             },
-            nmpc: NmpcConfig::default(),
-            ddr: DdrParams::thesis(),
-            cpu_factor: 2.5,
-            notes: "synthetic".into(),
-        },
+            NmpcConfig::default(),
+            DdrParams::thesis(),
+            2.5,
+        ),
         samples,
     }
 }
 
 fn tiny_cfg() -> GpConfig {
-    GpConfig {
-        fit: FitConfig {
-            subset_size: 100,
-            restarts: 1,
-            screen_size: 50,
-            max_iter: 30,
-            ..FitConfig::default()
-        },
-        solver: Solver::Cholesky,
-        ..GpConfig::default()
-    }
+    tiny_gp(100, 50, 30)
 }
 
 fn model_for(ds: &Dataset) -> AllocatorModel {

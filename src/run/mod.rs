@@ -18,8 +18,10 @@ use tokio::sync::watch;
 pub use config::{DEFAULT_RUN_TOML, RunConfig};
 pub use summary::RunSummary;
 
-#[derive(Args, Debug, Default)]
-pub struct RunArgs {
+/// What every command that runs a chase takes: the configuration, scenario, seed, duration
+/// and timing mode (`atoc run`, `atoc evaluate`).
+#[derive(Args, Debug, Default, Clone)]
+pub struct ChaseArgs {
     /// Run configuration (TOML, see deploy/config/run.toml); default: the built-in one.
     #[arg(long, env = "ATOC_CONFIG")]
     pub config: Option<PathBuf>,
@@ -27,6 +29,21 @@ pub struct RunArgs {
     /// arc_spiral) or a scenario TOML file.
     #[arg(long)]
     pub scenario: Option<String>,
+    /// Simulated duration [s] (default: the scenario's).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Seed of every random draw (world and camera).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Deterministic compute times (modeled from N and iterations) instead of measured ones.
+    #[arg(long)]
+    pub modeled_timing: bool,
+}
+
+#[derive(Args, Debug, Default)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub chase: ChaseArgs,
     /// Pace the simulation with the wall clock instead of lockstep.
     #[arg(long)]
     pub realtime: bool,
@@ -48,15 +65,6 @@ pub struct RunArgs {
     /// Where to solve: local, remote, remote_with_fallback.
     #[arg(long)]
     pub placement: Option<String>,
-    /// Simulated duration [s] (default: the scenario's).
-    #[arg(long)]
-    pub duration_s: Option<f64>,
-    /// Seed of every random draw (world and camera).
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Deterministic compute times (modeled from N and iterations) instead of measured ones.
-    #[arg(long)]
-    pub modeled_timing: bool,
     /// Wire format on the in-process bus.
     #[arg(long, default_value = "postcard")]
     pub format: WireFormat,
@@ -76,8 +84,8 @@ pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> 
 
 /// Merge the command-line overrides into the configuration.
 pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
-    let mut cfg = load_config(args.config.as_deref())?;
-    if let Some(s) = &args.scenario {
+    let mut cfg = load_config(args.chase.config.as_deref())?;
+    if let Some(s) = &args.chase.scenario {
         cfg.world_sim.world.scenario = s.clone();
     }
     if args.realtime {
@@ -104,14 +112,14 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
             format!("placement {p:?}: expected local, remote or remote_with_fallback")
         })?;
     }
-    if let Some(d) = args.duration_s {
+    if let Some(d) = args.chase.duration_s {
         cfg.world_sim.duration_s = Some(d);
     }
-    if let Some(seed) = args.seed {
+    if let Some(seed) = args.chase.seed {
         cfg.world_sim.world.seed = seed;
         cfg.compute_node.seed = seed;
     }
-    if args.modeled_timing {
+    if args.chase.modeled_timing {
         cfg.agent.timing = atoc_agent::config::TimingMode::Modeled;
     }
     Ok(cfg)
