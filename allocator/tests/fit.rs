@@ -5,7 +5,7 @@ use atoc_allocator::features::{FeatureSet, Features};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 mod common;
-use common::{feature_sample, tiny_gp};
+use common::{feature_sample, random_features, tiny_gp};
 
 use approx::assert_relative_eq;
 use atoc_allocator::fit::{fit_bank, training_matrix};
@@ -39,14 +39,7 @@ fn synthetic(horizons: &[u16], n: usize, seed: u64) -> Dataset {
     let mut samples = Vec::new();
     for &h in horizons {
         for i in 0..n {
-            let features = [
-                rng.random_range(0.0..1.0),
-                rng.random_range(0.0..1.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-0.5..0.5),
-                rng.random_range(-1.0..1.0),
-            ];
+            let features = random_features(&mut rng);
             let f = truth(h, &features);
             let y = std::array::from_fn(|k| f[k] + noise[k].sample(&mut rng));
             let split = if i % 5 < 2 {

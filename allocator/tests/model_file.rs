@@ -2,7 +2,7 @@
 //! allocation-free predictor against the bank's own means.
 
 mod common;
-use common::{feature_sample, tiny_gp};
+use common::{feature_sample, random_features, tiny_gp};
 
 use atoc_allocator::features::FeatureSet;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -62,14 +62,7 @@ fn synthetic(horizons: &[u16], n: usize, t_offset_s: f64) -> Dataset {
     let mut samples = Vec::new();
     for &h in horizons {
         for i in 0..n {
-            let x: [f64; 6] = [
-                rng.random_range(0.0..1.0),
-                rng.random_range(0.0..1.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-0.5..0.5),
-                rng.random_range(-1.0..1.0),
-            ];
+            let x: [f64; 6] = random_features(&mut rng);
             let k = f64::from(h) / 30.0;
             let y = [
                 k * (2.0 * x[0]).sin() + 0.2 * x[2] + rng.random_range(-0.05..0.05),

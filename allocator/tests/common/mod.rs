@@ -3,6 +3,21 @@
 
 use atoc_allocator::{Generator, Sample, Split};
 use atoc_gp::{FitConfig, GpConfig, Solver};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Features spread over the thesis set's typical ranges: ‖e_d‖², e_a in [0, 1), wheel
+/// speeds in ±10 rad/s, v_t in ±0.5 m/s, ω_t in ±1 rad/s.
+pub fn random_features(rng: &mut ChaCha8Rng) -> [f64; 6] {
+    [
+        rng.random_range(0.0..1.0),
+        rng.random_range(0.0..1.0),
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-0.5..0.5),
+        rng.random_range(-1.0..1.0),
+    ]
+}
 
 /// A sample that has only features and outputs (no state or target), for fits of known
 /// functions of the features.
