@@ -1,10 +1,14 @@
-//! `atoc bench nmpc`: arguments and printing (the bench itself is in [`crate::bench`]).
+//! `atoc bench nmpc` and `atoc bench remote`: arguments and printing (the benches
+//! themselves are in [`crate::bench`]).
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 
+use atoc_bus::ZenohArgs;
+
+use crate::bench::remote::{self, RemoteBenchOptions};
 use crate::bench::{self, BenchOptions, Peer, ipopt::IpoptOptions, panoc::PanocOptions};
 
 #[derive(Debug, clap::Subcommand)]
@@ -12,6 +16,73 @@ pub enum BenchCmd {
     /// Our NMPC against OpEn (PANOC) and CasADi + IPOPT: cold solves and a warm closed-loop
     /// chase, on the same instances. Run in release.
     Nmpc(NmpcBenchArgs),
+    /// A remote solve's overhead (round trip minus solve time) across processes through a
+    /// router, against a bare zenoh get on the same path. Run in release.
+    Remote(RemoteBenchArgs),
+    /// The empty queryable `bench remote` measures zenoh's floor against (started by it).
+    #[command(hide = true)]
+    Echo(EchoArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RemoteBenchArgs {
+    /// Timed requests per row [default: 500; with --quick 30].
+    #[arg(long)]
+    pub requests: Option<usize>,
+    /// Horizons N of the solve rows.
+    #[arg(long, value_delimiter = ',', default_value = "10,30,60,100")]
+    pub horizons: Vec<usize>,
+    /// A short run: fewer requests.
+    #[arg(long)]
+    pub quick: bool,
+    /// One JSON object per row (one a line) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// A zenoh setting for every session of the run (router, node, echo, bench), as
+    /// KEY=JSON5; repeatable.
+    #[arg(long = "zenoh-set", value_name = "KEY=JSON5")]
+    pub zenoh_set: Vec<String>,
+    /// Wait for one reply at most this long [ms] (also each request's deadline).
+    #[arg(long, default_value_t = 2000)]
+    pub timeout_ms: u64,
+    /// Idle time before each request [ms]; 0: back to back (the agent asks once a control
+    /// period, 40 ms, and pays for cold threads and caches on every hop).
+    #[arg(long, default_value_t = 0.0)]
+    pub gap_ms: f64,
+}
+
+impl RemoteBenchArgs {
+    pub fn options(&self) -> Result<RemoteBenchOptions> {
+        let requests = self.requests.unwrap_or(if self.quick { 30 } else { 500 });
+        let atoc = std::env::current_exe().context("locating the atoc executable")?;
+        let bin_dir = atoc
+            .parent()
+            .context("the atoc executable has no directory")?
+            .to_path_buf();
+        let opts = RemoteBenchOptions {
+            requests,
+            warmup: (requests / 10).max(5),
+            horizons: self.horizons.clone(),
+            zenoh_set: self.zenoh_set.clone(),
+            timeout: Duration::from_millis(self.timeout_ms),
+            gap: Duration::from_secs_f64(self.gap_ms / 1e3),
+            bin_dir,
+            atoc,
+        };
+        opts.validate()?;
+        Ok(opts)
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EchoArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    #[arg(long, default_value = "default")]
+    pub world: String,
+    /// Stop after this many seconds.
+    #[arg(long, default_value_t = 600.0)]
+    pub run_for_s: f64,
 }
 
 #[derive(Debug, clap::Args)]
@@ -96,13 +167,52 @@ impl NmpcBenchArgs {
     }
 }
 
+fn warn_debug_build() {
+    if cfg!(debug_assertions) {
+        tracing::warn!("debug build: run the bench with --release for real figures");
+    }
+}
+
 pub fn run(cmd: &BenchCmd) -> Result<()> {
     match cmd {
+        BenchCmd::Remote(args) => {
+            let opts = args.options()?;
+            warn_debug_build();
+            let report = remote::run(&opts)?;
+            if args.json {
+                for row in &report.rows {
+                    println!("{}", serde_json::to_string(row)?);
+                }
+            } else {
+                print!("{}", remote::table(&report));
+                println!(
+                    "µs; {} requests a row; ovh: round trip − the node's solve time; ovh/flr: \
+                     overhead p50 over the bare get's p50",
+                    report.requests
+                );
+                println!(
+                    "gap before each request: {} ms; ZENOH_RUNTIME: {}; settings: {:?}",
+                    report.gap_ms,
+                    report.zenoh_runtime.as_deref().unwrap_or("zenoh's default"),
+                    report.zenoh_set
+                );
+            }
+            Ok(())
+        }
+        BenchCmd::Echo(args) => {
+            anyhow::ensure!(
+                args.run_for_s.is_finite() && args.run_for_s > 0.0,
+                "--run-for-s must be positive"
+            );
+            remote::echo(
+                &args.zenoh,
+                &args.world,
+                Duration::from_secs_f64(args.run_for_s),
+            )
+        }
         BenchCmd::Nmpc(args) => {
             let opts = args.options()?;
-            if cfg!(debug_assertions) {
-                tracing::warn!("debug build: run the bench with --release for real figures");
-            }
+            warn_debug_build();
             let report = bench::run(&opts)?;
             if let Some(path) = &args.json_out {
                 let mut text = String::new();

@@ -1,5 +1,5 @@
 //! `atoc evaluate`: the GP allocator against always-N_max and against the oracle, on one
-//! scenario, with the figures of issue 5 (regret, solver time saved, tracking).
+//! scenario, with its figures: regret, solver time saved, tracking.
 //!
 //! Three chases of the same scenario and seed:
 //! 1. `fixed`: always N_max (the largest horizon of the model), onboard;
@@ -44,7 +44,7 @@ pub struct Leg {
     pub onboard_solve_s: f64,
     /// Σ node solve times of remote solves [s].
     pub remote_solve_s: f64,
-    pub local_solves: u64,
+    pub onboard_solves: u64,
     pub remote_solves: u64,
     pub allocator: Option<AllocatorReport>,
     pub wall_time_s: f64,
@@ -62,9 +62,9 @@ impl Leg {
             position_error_rms_m: s.position_error_rms_m,
             heading_error_rms_rad: s.heading_error_rms_rad,
             missed_deadlines: s.missed_deadlines,
-            onboard_solve_s: s.agents.iter().map(|a| total(&a.local_solve_ms)).sum(),
+            onboard_solve_s: s.agents.iter().map(|a| total(&a.onboard_solve_ms)).sum(),
             remote_solve_s: s.agents.iter().map(|a| total(&a.remote_solve_ms)).sum(),
-            local_solves: s.local_solves,
+            onboard_solves: s.onboard_solves,
             remote_solves: s.remote_solves,
             allocator: s.agents.first().and_then(|a| a.allocator.clone()),
             wall_time_s: s.wall_time_s,
@@ -128,7 +128,7 @@ pub fn run(args: &EvaluateArgs) -> Result<()> {
     let mut fixed = base.clone();
     fixed.agent.policy.kind = PolicyKind::Fixed;
     fixed.agent.policy.horizon = usize::from(n_max);
-    fixed.agent.policy.placement = PlacementMode::Local;
+    fixed.agent.policy.placement = PlacementMode::Onboard;
     let mut legs = vec![chase("fixed", fixed)?];
 
     let mut alloc = base.clone();

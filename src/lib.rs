@@ -3,7 +3,6 @@ pub mod bench;
 pub mod bench_cmd;
 pub mod chase_metrics;
 pub mod cli;
-pub mod clock;
 pub mod evaluate;
 pub mod instance;
 pub mod router_cmd;

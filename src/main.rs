@@ -1,15 +1,9 @@
 use clap::Parser;
-use tracing_subscriber::EnvFilter;
 
 fn main() -> anyhow::Result<()> {
+    // Before any thread starts; the router, `run` and the benches open zenoh sessions.
+    atoc_bus::session::use_default_zenoh_runtime();
     let cli = atoc::cli::Cli::parse();
-    let filter = match &cli.log {
-        Some(f) => EnvFilter::try_new(f)?,
-        None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
-    };
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
+    atoc_bus::binary::init_tracing(cli.log.as_deref()).map_err(anyhow::Error::msg)?;
     atoc::cli::run(cli)
 }

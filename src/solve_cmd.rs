@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use atoc_bus::MonotonicClock;
 use atoc_nmpc::{ExitReason, NmpcSolver, Solution, WarmStart};
 use serde::Serialize;
 
-use crate::clock::WallClock;
 use crate::instance::{Instance, Problem};
 
 #[derive(Debug, clap::Args)]
@@ -75,7 +75,7 @@ pub fn solve(problem: &Problem) -> Result<Solution> {
             &problem.target,
             problem.horizon,
             warm,
-            &WallClock::new(),
+            &MonotonicClock::new(),
         )
         .context("solving the instance")
 }

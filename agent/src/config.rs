@@ -1,9 +1,10 @@
 //! [`AgentConfig`]: the agent's TOML (serde, unknown fields refused, documented defaults).
 
 use atoc_allocator::select::SelectionWeights;
+use atoc_control::check::{non_negative, positive};
 use atoc_control::{DdrParams, ObserverConfig};
 use atoc_nmpc::NmpcConfig;
-use atoc_protocol::Id;
+use atoc_protocol::{ClockMode, Horizon, Id};
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
@@ -12,8 +13,9 @@ use crate::error::ConfigError;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlacementMode {
-    /// Onboard only.
-    Local,
+    /// Onboard only (`local` is read as this too).
+    #[serde(alias = "local")]
+    Onboard,
     /// On a compute node only: when the node fails (no node, timeout, `Busy`, `Rejected`, a
     /// late or malformed reply) the agent does not solve onboard; it applies the next element
     /// of its last sequence (a processor too small to solve at all).
@@ -24,12 +26,12 @@ pub enum PlacementMode {
 
 impl PlacementMode {
     pub fn is_remote(self) -> bool {
-        !matches!(self, PlacementMode::Local)
+        !matches!(self, PlacementMode::Onboard)
     }
 
     pub const fn as_str(self) -> &'static str {
         match self {
-            PlacementMode::Local => "local",
+            PlacementMode::Onboard => "onboard",
             PlacementMode::Remote => "remote",
             PlacementMode::RemoteWithFallback => "remote_with_fallback",
         }
@@ -38,42 +40,32 @@ impl PlacementMode {
 
 impl std::str::FromStr for PlacementMode {
     type Err = ConfigError;
-    /// `local`, `remote`, `remote_with_fallback` (or `remote-with-fallback`).
+    /// `onboard` (or `local`), `remote`, `remote_with_fallback` (or `remote-with-fallback`).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
-            "local" => Ok(PlacementMode::Local),
+            "onboard" | "local" => Ok(PlacementMode::Onboard),
             "remote" => Ok(PlacementMode::Remote),
             "remote_with_fallback" | "remote-with-fallback" => {
                 Ok(PlacementMode::RemoteWithFallback)
             }
             _ => Err(ConfigError::Invalid {
                 field: "policy.placement",
-                reason: format!("{s:?} is not local, remote or remote_with_fallback"),
+                reason: format!("{s:?} is not onboard, remote or remote_with_fallback"),
             }),
         }
     }
 }
 
-/// How compute time enters simulated time (runtime.md).
+/// How compute time enters simulated time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TimingMode {
-    /// Measured wall time: local solve × `cpu_factor`; remote = the node's solve time plus
+    /// Measured wall time: onboard solve × `cpu_factor`; remote = the node's solve time plus
     /// the measured transport. Realistic, not reproducible.
     Measured,
     /// A deterministic function of (N, iterations) ([`ModeledTiming`]): the same seed gives
     /// the same lockstep run, bit for bit.
     Modeled,
-}
-
-/// Which clock drives the run (runtime.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ClockMode {
-    /// On tick k, wait (up to `camera_wait_s`) for the camera estimates stamped t_k.
-    Lockstep,
-    /// Use the latest estimates; when ticks queue up, serve only the newest.
-    Realtime,
 }
 
 /// Which policy chooses N and the placement.
@@ -143,12 +135,23 @@ pub struct PolicyConfig {
     pub allocator: AllocatorConfig,
 }
 
+impl PolicyConfig {
+    /// `horizon` as a [`Horizon`] (its bound `nmpc.max_horizon` is checked by
+    /// [`AgentConfig::validate`]).
+    pub fn fixed_horizon(&self) -> Result<Horizon, ConfigError> {
+        Horizon::try_from(self.horizon).map_err(|e| ConfigError::Invalid {
+            field: "policy.horizon",
+            reason: e.to_string(),
+        })
+    }
+}
+
 impl Default for PolicyConfig {
     fn default() -> Self {
         Self {
             kind: PolicyKind::Fixed,
             horizon: 30,
-            placement: PlacementMode::Local,
+            placement: PlacementMode::Onboard,
             allocator: AllocatorConfig::default(),
         }
     }
@@ -160,8 +163,8 @@ impl Default for PolicyConfig {
 /// Defaults fitted by hand to the release `atoc-nmpc` `timing` example on this machine (two
 /// shared cores): warm closed-loop solves take ≈0.7 µs per stage and iteration (N = 30, 2
 /// iterations: 44 µs; N = 100: 148 µs), cold chases ≈1–2 µs (N = 60, 19 iterations:
-/// 1.2 ms); a rollout and setup cost ≈0.3 µs per stage. The transport is DESIGN.md's
-/// loopback `get` through a router (130–170 µs).
+/// 1.2 ms); a rollout and setup cost ≈0.3 µs per stage. The transport is a loopback zenoh
+/// `get` through a router (130–170 µs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModeledTiming {
@@ -196,8 +199,8 @@ impl Default for ModeledTiming {
 
 impl ModeledTiming {
     /// One solve's compute time on the reference machine \[s\].
-    pub fn solve_s(&self, horizon: usize, iterations: u32) -> f64 {
-        let n = horizon as f64;
+    pub fn solve_s(&self, horizon: Horizon, iterations: u32) -> f64 {
+        let n = f64::from(horizon.get());
         self.c0_s + self.per_stage_s * n + self.per_stage_iteration_s * n * f64::from(iterations)
     }
 }
@@ -212,13 +215,15 @@ pub struct AgentConfig {
     pub camera: String,
     /// Control period T_s \[s\] (Table 8.5: 0.04); must equal `nmpc.ts_s`.
     pub ts_s: f64,
+    /// Lockstep: on tick k, wait (up to `camera_wait_s`) for the camera estimates stamped
+    /// t_k. Realtime: use the latest estimates; when ticks queue up, serve only the newest.
     pub clock: ClockMode,
     pub policy: PolicyConfig,
     /// How long a remote solve may take, request to reply \[s\] (default 0.02: half a period,
     /// leaving room for an onboard fallback).
     pub remote_deadline_s: f64,
     /// Onboard solve time = measured × `cpu_factor` (default 1.0: this machine stands for the
-    /// robot's processor; issue 5 calibrates the factor for a small onboard CPU).
+    /// robot's processor; a small onboard CPU is slower by this factor).
     pub cpu_factor: f64,
     pub timing: TimingMode,
     pub modeled: ModeledTiming,
@@ -256,21 +261,10 @@ impl Default for AgentConfig {
     }
 }
 
-fn positive(name: &'static str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid {
-            field: name,
-            reason: format!("{v} must be positive and finite"),
-        })
-    }
-}
-
 impl AgentConfig {
     /// Parses and validates a TOML document.
     pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
-        let cfg: Self = toml::from_str(s).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        let cfg: Self = atoc_bus::parse_toml(s).map_err(ConfigError::Toml)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -319,22 +313,13 @@ impl AgentConfig {
             });
         }
         let m = &self.modeled;
-        for (field, v) in [
-            ("modeled.c0_s", m.c0_s),
-            ("modeled.per_stage_s", m.per_stage_s),
-            ("modeled.per_stage_iteration_s", m.per_stage_iteration_s),
-            ("modeled.transport_s", m.transport_s),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::Invalid {
-                    field,
-                    reason: format!("{v} must be finite and non-negative"),
-                });
-            }
-        }
+        non_negative("modeled.c0_s", m.c0_s)?;
+        non_negative("modeled.per_stage_s", m.per_stage_s)?;
+        non_negative("modeled.per_stage_iteration_s", m.per_stage_iteration_s)?;
+        non_negative("modeled.transport_s", m.transport_s)?;
         positive("modeled.wall_timeout_s", m.wall_timeout_s)?;
         let n = self.policy.horizon;
-        if n == 0 || n > self.nmpc.max_horizon || n > usize::from(u16::MAX) {
+        if !Horizon::try_from(n).is_ok_and(|h| h.steps() <= self.nmpc.max_horizon) {
             return Err(ConfigError::Invalid {
                 field: "policy.horizon",
                 reason: format!("{n} is outside 1..={}", self.nmpc.max_horizon),

@@ -18,28 +18,25 @@
 
 use std::collections::HashMap;
 
+use atoc_control::time::s_to_ns;
 use atoc_control::{DdrModel, DdrState, ModelError, WheelInput, unicycle};
 use atoc_nmpc::TargetState;
+use atoc_protocol::Horizon;
 use nalgebra::Vector3;
 
 use crate::config::{AgentConfig, ModeledTiming, TimingMode};
-use crate::estimate::CommandSchedule;
+use crate::estimate::{CommandSchedule, TargetEstimate};
 
-/// Where a solve ran, for the delay estimates and the statistics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Site {
-    Onboard,
-    Remote,
-}
-
-/// Running delay estimates per (site, horizon).
+/// Running delay estimates per horizon, onboard and remote. Remote delays are pooled over
+/// the nodes: the node is picked after the plan, so the plan cannot use a per-node estimate.
 #[derive(Debug, Clone)]
 pub struct DelayEstimator {
     alpha: f64,
     cpu_factor: f64,
     modeled: ModeledTiming,
     ts_s: f64,
-    means: HashMap<(Site, usize), f64>,
+    onboard: HashMap<Horizon, f64>,
+    remote: HashMap<Horizon, f64>,
 }
 
 impl DelayEstimator {
@@ -49,42 +46,63 @@ impl DelayEstimator {
             cpu_factor: cfg.cpu_factor,
             modeled: cfg.modeled,
             ts_s: cfg.ts_s,
-            means: HashMap::new(),
+            onboard: HashMap::new(),
+            remote: HashMap::new(),
         }
     }
 
-    /// The prior before any sample: the modeled time at the nominal iteration count.
-    pub fn prior_s(&self, site: Site, horizon: usize) -> f64 {
-        let solve = self
-            .modeled
-            .solve_s(horizon, self.modeled.nominal_iterations);
-        match site {
-            Site::Onboard => self.cpu_factor * solve,
-            Site::Remote => solve + self.modeled.transport_s,
-        }
+    /// The onboard prior before any sample: the modeled time at the nominal iteration count.
+    pub fn onboard_prior_s(&self, horizon: Horizon) -> f64 {
+        self.cpu_factor * self.nominal_solve_s(horizon)
     }
 
-    /// d̂ for a solve at `site` with `horizon`, in `[0, T_s)`.
-    pub fn expected_s(&self, site: Site, horizon: usize) -> f64 {
-        let d = self
-            .means
-            .get(&(site, horizon))
-            .copied()
-            .unwrap_or_else(|| self.prior_s(site, horizon));
+    /// The remote prior: the modeled node solve plus the modeled transport.
+    pub fn remote_prior_s(&self, horizon: Horizon) -> f64 {
+        self.nominal_solve_s(horizon) + self.modeled.transport_s
+    }
+
+    /// d̂ of an onboard solve with `horizon`, in `[0, T_s)`.
+    pub fn expected_onboard_s(&self, horizon: Horizon) -> f64 {
+        let prior = || self.onboard_prior_s(horizon);
+        self.capped(self.onboard.get(&horizon).copied().unwrap_or_else(prior))
+    }
+
+    /// d̂ of a remote solve with `horizon` (request to usable reply), in `[0, T_s)`.
+    pub fn expected_remote_s(&self, horizon: Horizon) -> f64 {
+        let prior = || self.remote_prior_s(horizon);
+        self.capped(self.remote.get(&horizon).copied().unwrap_or_else(prior))
+    }
+
+    /// Folds in one observed onboard delay.
+    pub fn record_onboard(&mut self, horizon: Horizon, delay_s: f64) {
+        fold(&mut self.onboard, self.alpha, horizon, delay_s);
+    }
+
+    /// Folds in one observed remote delay.
+    pub fn record_remote(&mut self, horizon: Horizon, delay_s: f64) {
+        fold(&mut self.remote, self.alpha, horizon, delay_s);
+    }
+
+    fn nominal_solve_s(&self, horizon: Horizon) -> f64 {
+        self.modeled
+            .solve_s(horizon, self.modeled.nominal_iterations)
+    }
+
+    fn capped(&self, d: f64) -> f64 {
         d.clamp(0.0, self.ts_s * (1.0 - 1e-9))
     }
+}
 
-    /// Folds in one observed delay.
-    pub fn record(&mut self, site: Site, horizon: usize, delay_s: f64) {
-        if !(delay_s.is_finite() && delay_s >= 0.0) {
-            return;
-        }
-        let a = self.alpha;
-        self.means
-            .entry((site, horizon))
-            .and_modify(|m| *m = (1.0 - a) * *m + a * delay_s)
-            .or_insert(delay_s);
+/// `d̂ ← (1 − α) d̂ + α d`; the first sample is taken as is, a non-finite or negative one is
+/// ignored.
+fn fold(means: &mut HashMap<Horizon, f64>, alpha: f64, horizon: Horizon, delay_s: f64) {
+    if !(delay_s.is_finite() && delay_s >= 0.0) {
+        return;
     }
+    means
+        .entry(horizon)
+        .and_modify(|m| *m = (1.0 - alpha) * *m + alpha * delay_s)
+        .or_insert(delay_s);
 }
 
 /// Compute time of one solve, per the configured [`TimingMode`].
@@ -105,7 +123,7 @@ impl TimingModel {
     }
 
     /// Onboard: measured × cpu_factor, or the modeled time × cpu_factor.
-    pub fn onboard_s(&self, measured_s: f64, horizon: usize, iterations: u32) -> f64 {
+    pub fn onboard_s(&self, measured_s: f64, horizon: Horizon, iterations: u32) -> f64 {
         let base = match self.mode {
             TimingMode::Measured => measured_s.max(0.0),
             TimingMode::Modeled => self.modeled.solve_s(horizon, iterations),
@@ -114,7 +132,7 @@ impl TimingModel {
     }
 
     /// Node solve time: as the node reports it, or modeled.
-    pub fn node_solve_s(&self, reported_s: f64, horizon: usize, iterations: u32) -> f64 {
+    pub fn node_solve_s(&self, reported_s: f64, horizon: Horizon, iterations: u32) -> f64 {
         match self.mode {
             TimingMode::Measured => reported_s.max(0.0),
             TimingMode::Modeled => self.modeled.solve_s(horizon, iterations),
@@ -127,7 +145,7 @@ impl TimingModel {
         &self,
         round_trip_s: f64,
         reported_s: f64,
-        horizon: usize,
+        horizon: Horizon,
         iterations: u32,
     ) -> f64 {
         match self.mode {
@@ -147,15 +165,6 @@ impl TimingModel {
             TimingMode::Modeled if answered => self.modeled.transport_s,
             TimingMode::Modeled => deadline_s,
         }
-    }
-}
-
-/// Rounds seconds to nanoseconds (non-negative).
-pub fn s_to_ns(s: f64) -> u64 {
-    if s.is_finite() && s > 0.0 {
-        (s * 1e9).round() as u64
-    } else {
-        0
     }
 }
 
@@ -188,6 +197,25 @@ pub fn predict_agent(
         }
     });
     result.map(|()| xk)
+}
+
+/// ξ̂(t_k + d) and ξ̂_t(t_k + d): the agent by [`predict_agent`] (ξ̃(t_k) itself if that
+/// fails, logged), the target by [`predict_target`] from its camera stamp.
+pub fn compensate(
+    model: &DdrModel,
+    schedule: &CommandSchedule,
+    state: &DdrState,
+    target: &TargetEstimate,
+    t_k: u64,
+    d_s: f64,
+) -> (DdrState, TargetState) {
+    let x = predict_agent(model, schedule, state, t_k, d_s).unwrap_or_else(|e| {
+        tracing::warn!(error = %e, "delay compensation failed; solving from ξ̃(t_k)");
+        *state
+    });
+    let t_apply = t_k + s_to_ns(d_s);
+    let dt_target = (t_apply as f64 - target.stamp_ns as f64) * 1e-9;
+    (x, predict_target(&target.target, dt_target))
 }
 
 /// ξ̂_t after `dt_s` at constant `(v_t, ω_t)` (3.1.1, closed form); `dt_s ≤ 0` returns it as is.

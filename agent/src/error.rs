@@ -1,7 +1,7 @@
 //! Typed errors: configuration, bad input at the entry (counted, the agent keeps going) and
 //! fatal service errors.
 
-use atoc_control::ObserverError;
+use atoc_control::{InvalidValue, ObserverError};
 use atoc_nmpc::NmpcError;
 use thiserror::Error;
 
@@ -11,6 +11,9 @@ pub enum ConfigError {
     Toml(String),
     #[error("agent config field {field}: {reason}")]
     Invalid { field: &'static str, reason: String },
+    /// A number out of its range (the field is named in it).
+    #[error("agent config: {0}")]
+    Value(#[from] InvalidValue),
     #[error("agent config nmpc: {0}")]
     Nmpc(NmpcError),
     #[error("agent config observer: {0}")]
@@ -52,11 +55,13 @@ pub enum ReplyError {
     NonFinite { what: &'static str },
 }
 
-/// Fatal errors of [`crate::run`].
+/// Fatal errors of [`crate::run`] and of loading the configuration.
 #[derive(Debug, Error)]
 pub enum AgentError {
     #[error(transparent)]
     Config(#[from] ConfigError),
+    #[error("agent config file: {0}")]
+    ConfigFile(#[from] atoc_bus::ConfigFileError),
     #[error("bus: {0}")]
     Bus(#[from] atoc_bus::BusError),
     #[error("nmpc setup: {0}")]

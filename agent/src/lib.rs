@@ -21,15 +21,16 @@
 //!
 //! # Compute time
 //! `timing = "measured"`: onboard = measured wall time × `cpu_factor` (default 1.0: this
-//! machine stands for the robot's processor until issue 5 calibrates the factor for a small
-//! onboard CPU); remote = the node's reported solve time + the measured transport.
+//! machine stands for the robot's processor; a slower onboard CPU takes a larger factor);
+//! remote = the node's reported solve time + the measured transport.
 //! `timing = "modeled"`: the deterministic [`ModeledTiming`] of (N, iterations), so lockstep
 //! runs are bit-reproducible.
 //!
 //! The pure logic is [`AgentCore`] (no zenoh, testable alone); [`run`] is the zenoh loop.
 
-pub mod allocator;
+pub mod args;
 pub mod config;
+pub mod core;
 pub mod delay;
 pub mod error;
 pub mod estimate;
@@ -37,18 +38,20 @@ pub mod policy;
 pub mod remote;
 pub mod report;
 pub mod service;
-pub mod step;
 
-pub use allocator::{AllocatorPolicy, AllocatorReport, AuditReport};
+pub use self::core::{AgentCore, Plan, Prepared, Sequence, StepOutput};
+pub use args::AgentOverrides;
 pub use config::{
-    AgentConfig, AllocatorApply, AllocatorConfig, ClockMode, ModeledTiming, PlacementMode,
-    PolicyConfig, PolicyKind, TimingMode,
+    AgentConfig, AllocatorApply, AllocatorConfig, ModeledTiming, PlacementMode, PolicyConfig,
+    PolicyKind, TimingMode,
 };
-pub use delay::{DelayEstimator, Site, TimingModel};
+pub use delay::{DelayEstimator, TimingModel};
 pub use error::{AgentError, ConfigError, InputError, ReplyError};
 pub use estimate::{CommandSchedule, Estimator};
-pub use policy::{Choice, Features, FixedPolicy, Policy, PolicyContext};
+pub use policy::{
+    AllocatorPolicy, AllocatorReport, AuditReport, Choice, Features, FixedPolicy, Policy,
+    PolicyContext,
+};
 pub use remote::{FallbackReason, NodeDirectory, RemoteAttempt};
 pub use report::{AgentReport, HorizonTimes, OverheadStats};
-pub use service::{WallClock, run, run_with_policy};
-pub use step::{AgentCore, Plan, Prepared, Sequence, StepOutput};
+pub use service::{run, run_with_policy};

@@ -1,13 +1,15 @@
 //! [`AgentReport`]: what one agent did over a run (printed by `atoc run` and the binary).
 //!
-//! Percentiles are nearest-rank: `p_q = sorted[⌈q·n⌉ − 1]`.
+//! Percentiles are nearest-rank ([`atoc_control::stats::percentile_sorted`]).
 
 use std::collections::BTreeMap;
 use std::fmt;
 
+use atoc_control::stats::percentile_sorted;
+use atoc_protocol::{DecisionCounters, DecisionOutcome, Horizon};
 use serde::{Deserialize, Serialize};
 
-use crate::allocator::AllocatorReport;
+use crate::policy::AllocatorReport;
 use crate::remote::FallbackReason;
 
 /// All samples of one quantity (kept to compute exact percentiles at the end).
@@ -37,7 +39,7 @@ impl Samples {
         let mut v = self.0.clone();
         v.sort_by(f64::total_cmp);
         let n = v.len();
-        let rank = |q: f64| v[((q * n as f64).ceil() as usize).clamp(1, n) - 1] * scale;
+        let rank = |q: f64| percentile_sorted(&v, q) * scale;
         let mean = v.iter().sum::<f64>() / n as f64 * scale;
         Some((n as u64, mean, rank(0.5), rank(0.99), v[n - 1] * scale))
     }
@@ -46,7 +48,7 @@ impl Samples {
 /// Solve-time statistics of one horizon \[ms\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HorizonTimes {
-    pub horizon: u16,
+    pub horizon: Horizon,
     pub count: u64,
     pub mean_ms: f64,
     pub p50_ms: f64,
@@ -55,7 +57,7 @@ pub struct HorizonTimes {
 }
 
 impl HorizonTimes {
-    pub fn from_samples(horizon: u16, s: &Samples) -> Option<Self> {
+    pub fn from_samples(horizon: Horizon, s: &Samples) -> Option<Self> {
         let (count, mean_ms, p50_ms, p99_ms, max_ms) = s.summary(1e3)?;
         Some(Self {
             horizon,
@@ -95,9 +97,20 @@ impl OverheadStats {
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct OutcomeCounts {
     pub fresh: u64,
-    pub fallback_local: u64,
+    pub fallback_onboard: u64,
     pub held_previous: u64,
     pub stopped: u64,
+}
+
+impl OutcomeCounts {
+    pub fn add(&mut self, o: DecisionOutcome) {
+        *match o {
+            DecisionOutcome::Fresh => &mut self.fresh,
+            DecisionOutcome::FallbackOnboard => &mut self.fallback_onboard,
+            DecisionOutcome::HeldPrevious => &mut self.held_previous,
+            DecisionOutcome::Stopped => &mut self.stopped,
+        } += 1;
+    }
 }
 
 /// Planned remote solves not used, by reason.
@@ -186,7 +199,7 @@ pub struct AgentReport {
     pub skipped_ticks: u64,
     pub outcomes: OutcomeCounts,
     /// Onboard solves run (planned or fallback).
-    pub local_solves: u64,
+    pub onboard_solves: u64,
     pub remote_requests: u64,
     /// Remote requests answered `Solved`.
     pub remote_solves: u64,
@@ -206,7 +219,7 @@ pub struct AgentReport {
     /// Commands or decisions the bus refused to publish.
     pub publish_errors: u64,
     /// Compute time of onboard solves per N (× cpu_factor, or modeled).
-    pub local_solve_ms: Vec<HorizonTimes>,
+    pub onboard_solve_ms: Vec<HorizonTimes>,
     /// Node solve time of remote solves per N (as reported, or modeled).
     pub remote_solve_ms: Vec<HorizonTimes>,
     pub remote_overhead_us: Option<OverheadStats>,
@@ -217,14 +230,24 @@ pub struct AgentReport {
     pub allocator: Option<AllocatorReport>,
 }
 
+impl AgentReport {
+    /// Copies in the totals the decisions carry: [`DecisionCounters`] is their one count.
+    pub fn set_counts(&mut self, c: &DecisionCounters) {
+        self.steps = c.steps;
+        self.onboard_solves = c.onboard_solves;
+        self.remote_requests = c.remote_requests;
+        self.remote_fresh = c.remote_fresh;
+        self.held_previous = c.held_previous;
+    }
+}
+
 /// Solve-time samples per horizon.
 #[derive(Debug, Clone, Default)]
-pub struct TimesByHorizon(BTreeMap<u16, Samples>);
+pub struct TimesByHorizon(BTreeMap<Horizon, Samples>);
 
 impl TimesByHorizon {
-    pub fn push(&mut self, horizon: usize, t_s: f64) {
-        let n = u16::try_from(horizon).unwrap_or(u16::MAX);
-        self.0.entry(n).or_default().push(t_s);
+    pub fn push(&mut self, horizon: Horizon, t_s: f64) {
+        self.0.entry(horizon).or_default().push(t_s);
     }
 
     pub fn report(&self) -> Vec<HorizonTimes> {
@@ -255,15 +278,15 @@ impl fmt::Display for AgentReport {
             self.robot,
             self.steps,
             o.fresh,
-            o.fallback_local,
+            o.fallback_onboard,
             o.held_previous,
             o.stopped,
             self.skipped_ticks
         )?;
         writeln!(
             f,
-            "  solves: {} local, {} remote requests ({} solved, {} applied); {} missed deadlines",
-            self.local_solves,
+            "  solves: {} onboard, {} remote requests ({} solved, {} applied); {} missed deadlines",
+            self.onboard_solves,
             self.remote_requests,
             self.remote_solves,
             self.remote_fresh,
@@ -281,7 +304,7 @@ impl fmt::Display for AgentReport {
             fb.bad_reply,
             fb.query_error
         )?;
-        times(f, "local ", &self.local_solve_ms)?;
+        times(f, "onboard ", &self.onboard_solve_ms)?;
         times(f, "remote", &self.remote_solve_ms)?;
         if let Some(o) = &self.remote_overhead_us {
             writeln!(

@@ -8,44 +8,21 @@
 //! background task; the loop never waits for it.
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use atoc_bus::{Bus, Received};
-use atoc_nmpc::Clock;
-use atoc_protocol::{ClockTick, Id, Message, Role};
+use atoc_bus::{Bus, MonotonicClock, Received};
+use atoc_protocol::{ClockMode, ClockTick, Id, Message, Role};
 use tokio::sync::watch;
 
-use crate::config::{AgentConfig, ClockMode, TimingMode};
+use crate::config::{AgentConfig, TimingMode};
+use crate::core::AgentCore;
 use crate::error::AgentError;
-use crate::policy::Policy;
+use crate::policy::{self, Policy};
 use crate::remote::{self, NodeDirectory, RemoteAttempt};
 use crate::report::AgentReport;
-use crate::step::AgentCore;
 
 /// Longest wait for the answers of one liveliness query.
 pub const LIVE_QUERY_TIMEOUT: Duration = Duration::from_millis(200);
-
-/// Monotonic wall time in seconds since creation (times onboard solves).
-#[derive(Debug, Clone, Copy)]
-pub struct WallClock(Instant);
-
-impl WallClock {
-    pub fn new() -> Self {
-        Self(Instant::now())
-    }
-}
-
-impl Default for WallClock {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Clock for WallClock {
-    fn now_s(&self) -> f64 {
-        self.0.elapsed().as_secs_f64()
-    }
-}
 
 /// Resolves once `true` is on the channel, or when its sender is gone.
 async fn shutdown_requested(rx: &mut watch::Receiver<bool>) {
@@ -83,18 +60,19 @@ async fn refresh_nodes(bus: Bus, period: Duration, tx: watch::Sender<Vec<Id>>) {
     }
 }
 
-/// Runs the agent with the configured [`FixedPolicy`] until `shutdown` is `true` (or its
+/// Runs the agent with the policy its configuration names until `shutdown` is `true` (or its
 /// sender is dropped); returns what it did.
 pub async fn run(
     bus: Bus,
     cfg: AgentConfig,
     shutdown: watch::Receiver<bool>,
 ) -> Result<AgentReport, AgentError> {
-    let policy = crate::policy::from_config(&cfg)?;
+    let policy = policy::from_config(&cfg)?;
     run_with_policy(bus, cfg, policy, shutdown).await
 }
 
-/// [`run`] with any [`Policy`] (the GP allocator).
+/// [`run`] with any [`Policy`] (e.g. one built before the run, so a bad model file fails
+/// early).
 pub async fn run_with_policy(
     bus: Bus,
     cfg: AgentConfig,
@@ -133,7 +111,7 @@ pub async fn run_with_policy(
         core: &mut core,
         nodes: &mut nodes,
         ticks: VecDeque::new(),
-        wall: WallClock::new(),
+        wall: MonotonicClock::new(),
         cmd_key: keys.wheel_cmd(&robot),
         decision_key: keys.decision(&robot),
         remote_timeout: Duration::from_secs_f64(match cfg.timing {
@@ -196,7 +174,8 @@ struct Service<'a> {
     core: &'a mut AgentCore,
     nodes: &'a mut NodeDirectory,
     ticks: VecDeque<ClockTick>,
-    wall: WallClock,
+    /// Times the onboard solves.
+    wall: MonotonicClock,
     cmd_key: String,
     decision_key: String,
     remote_timeout: Duration,

@@ -5,7 +5,7 @@ use atoc_nmpc::NmpcConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::features::{FeatureSet, Features, GpInput};
-use crate::generate::GeneratorConfig;
+use crate::generator_config::GeneratorConfig;
 
 /// Version of the dataset format (CSV metadata header and columns).
 pub const DATASET_VERSION: u32 = 1;

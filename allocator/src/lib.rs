@@ -30,6 +30,7 @@ pub mod error;
 pub mod features;
 pub mod fit;
 pub mod generate;
+mod generator_config;
 pub mod model_file;
 pub mod select;
 pub mod svg;

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use atoc_protocol::{DEFAULT_WORLD, WireFormat};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
@@ -48,4 +49,41 @@ pub struct ZenohArgs {
     /// No default listener (in-process sessions); explicit `listen` endpoints still apply.
     #[arg(skip)]
     pub isolated: bool,
+}
+
+/// What every service binary takes: its configuration file, the zenoh connection, the world
+/// and the payload format.
+#[derive(Debug, Clone, Args)]
+pub struct ServiceArgs {
+    /// The service's configuration (TOML; examples in deploy/config/). Defaults without it.
+    #[arg(long, env = "ATOC_CONFIG")]
+    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// World id: every key is under `atoc/<world>/` [default: the configuration's, else
+    /// `default`].
+    #[arg(long, env = "ATOC_WORLD")]
+    pub world: Option<String>,
+    /// Payload format of what this service publishes (it reads both).
+    #[arg(long, env = "ATOC_FORMAT", default_value = "postcard")]
+    pub format: WireFormat,
+}
+
+impl ServiceArgs {
+    /// The world these arguments name, else `configured` (a service's config may name one),
+    /// else [`DEFAULT_WORLD`].
+    pub fn world_or(&self, configured: Option<&str>) -> String {
+        self.world
+            .as_deref()
+            .or(configured)
+            .unwrap_or(DEFAULT_WORLD)
+            .to_string()
+    }
+
+    /// The configuration file's `T`, or `T::default()` without `--config`.
+    pub fn load_config<T: serde::de::DeserializeOwned + Default>(
+        &self,
+    ) -> Result<T, crate::ConfigFileError> {
+        crate::config_file::load_toml(self.config.as_deref())
+    }
 }

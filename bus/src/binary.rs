@@ -1,17 +1,28 @@
 //! What every service binary does around its library's `run`: logging and a stop signal.
 //! Kept here so the binaries stay thin and alike.
 
+use std::future::Future;
+
+use thiserror::Error;
 use tokio::sync::watch;
 
-/// Logs to stderr (stdout carries the final report), filtered by `RUST_LOG`, default info.
-/// Call once, from `main`.
-pub fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+use crate::{Bus, BusError, ServiceArgs};
+
+/// Logs to stderr (stdout carries reports), filtered by `filter` if given, else `RUST_LOG`,
+/// else info; colours only on a terminal. Call once, from `main`.
+pub fn init_tracing(filter: Option<&str>) -> Result<(), String> {
+    use std::io::IsTerminal;
+    use tracing_subscriber::EnvFilter;
+    let filter = match filter {
+        Some(f) => EnvFilter::try_new(f).map_err(|e| format!("log filter {f:?}: {e}"))?,
+        None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+    };
     tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
-        .init();
+        .try_init()
+        .map_err(|e| e.to_string())
 }
 
 /// A shutdown flag raised by SIGINT (Ctrl-C) or SIGTERM (`docker stop`). Needs a tokio
@@ -72,4 +83,37 @@ pub async fn close_bus(bus: &crate::Bus) -> Result<(), crate::BusError> {
             after: crate::session::OPEN_TIMEOUT,
         }),
     }
+}
+
+/// Why a service binary stopped with an error.
+#[derive(Debug, Error)]
+pub enum ServeError<E: std::error::Error + 'static> {
+    #[error("opening the zenoh session")]
+    Open(#[source] BusError),
+    #[error(transparent)]
+    Service(E),
+    #[error("closing the zenoh session")]
+    Close(#[source] BusError),
+}
+
+/// A service binary's body: opens the bus `args` describe for `world`, runs `service` with a
+/// stop flag raised by SIGINT/SIGTERM, and closes the bus (also after a failed run).
+pub async fn serve<R, E, F, Fut>(
+    args: &ServiceArgs,
+    world: &str,
+    service: F,
+) -> Result<R, ServeError<E>>
+where
+    E: std::error::Error + 'static,
+    F: FnOnce(Bus, watch::Receiver<bool>) -> Fut,
+    Fut: Future<Output = Result<R, E>>,
+{
+    let bus = open_bus(&args.zenoh, world, args.format)
+        .await
+        .map_err(ServeError::Open)?;
+    let outcome = service(bus.clone(), stop_on_signals()).await;
+    let closed = close_bus(&bus).await;
+    let out = outcome.map_err(ServeError::Service)?;
+    closed.map_err(ServeError::Close)?;
+    Ok(out)
 }

@@ -3,10 +3,14 @@
 pub mod args;
 pub mod binary;
 pub mod bus;
+pub mod clock;
+pub mod config_file;
 pub mod error;
 pub mod session;
 
-pub use args::{ZenohArgs, ZenohMode};
+pub use args::{ServiceArgs, ZenohArgs, ZenohMode};
 pub use bus::{Bus, BusStats, Inbox, Received};
+pub use clock::MonotonicClock;
+pub use config_file::{ConfigFileError, load_toml, load_toml_or, parse_toml};
 pub use error::BusError;
 pub use session::open;

@@ -1,5 +1,5 @@
 //! Configuration of the compute-node service (serde TOML, unknown fields rejected, every field
-//! defaulted).
+//! defaulted; example: `deploy/config/compute-node.toml`).
 //!
 //! ```toml
 //! node = "node0"
@@ -13,18 +13,34 @@
 //! max_horizon = 200
 //! ```
 
+use atoc_bus::ConfigFileError;
 use atoc_control::DdrParams;
-use atoc_nmpc::NmpcConfig;
+use atoc_nmpc::{NmpcConfig, NmpcError};
 use atoc_protocol::Id;
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
-use crate::camera::CameraConfig;
-use crate::service::ServiceError;
+use crate::camera::{CameraConfig, CameraError};
+
+/// A configuration that cannot be read or is out of range; the field is named.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    File(#[from] ConfigFileError),
+    #[error("configuration file: {0}")]
+    Toml(String),
+    #[error("invalid configuration: {field}: {reason}")]
+    Invalid { field: &'static str, reason: String },
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
+    #[error("nmpc: {0}")]
+    Nmpc(#[from] NmpcError),
+}
 
 /// Everything one compute node needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct ServiceConfig {
+pub struct ComputeNodeConfig {
     /// Node id: the solve key `nmpc/solve/<node>`, the token `alive/compute-node/<node>` and
     /// the load key `compute/<node>/load`. Default `node0`.
     pub node: Id,
@@ -51,7 +67,7 @@ pub struct ServiceConfig {
     pub seed: u64,
 }
 
-impl Default for ServiceConfig {
+impl Default for ComputeNodeConfig {
     fn default() -> Self {
         Self {
             node: Id::new("node0").expect("valid id"),
@@ -74,14 +90,14 @@ pub const MAX_WORKERS: usize = 1024;
 /// Upper bound on `queue_capacity` (also bounds `NodeLoad`'s u32 fields).
 pub const MAX_QUEUE_CAPACITY: usize = 1 << 20;
 
-fn invalid(field: &'static str, reason: String) -> ServiceError {
-    ServiceError::Config { field, reason }
+fn invalid(field: &'static str, reason: String) -> ConfigError {
+    ConfigError::Invalid { field, reason }
 }
 
-impl ServiceConfig {
+impl ComputeNodeConfig {
     /// Parses a TOML document and validates it.
-    pub fn from_toml_str(text: &str) -> Result<Self, ServiceError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| ServiceError::Toml(e.to_string()))?;
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = atoc_bus::parse_toml(text).map_err(ConfigError::Toml)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -96,7 +112,7 @@ impl ServiceConfig {
     }
 
     /// Checks every field (the camera's and the NMPC's included).
-    pub fn validate(&self) -> Result<(), ServiceError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         self.camera.validate()?;
         self.nmpc.validate()?;
         if !self.ddr.is_valid() {

@@ -21,7 +21,7 @@
 //! `|e^{hλ}| = 0.10`, so a set-point jump rings on for dozens of substeps (measured: wheel
 //! errors of 57–81 % of the change for dt = 2–4 T_max). At `T_max/2` RK4 tracks `e^{hλ}` to
 //! 0.04 per substep (better than the single 0.04 s step, 0.29) and a jump is reproduced to
-//! ≈1 % of its change (`tests/ddr.rs`). [`DdrModel::step_within`] takes any finer bound.
+//! ≈1 % of its change (`tests/control/ddr.rs`). [`DdrModel::step_within`] takes any finer bound.
 
 use nalgebra::{Complex, Matrix3, SVector, Vector2, Vector3};
 

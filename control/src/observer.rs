@@ -53,7 +53,7 @@
 //! poles converge sooner but pass more encoder quantization into ω̂ and î (the observer
 //! differentiates ϑ).
 //!
-//! Measured on Table 3.2 (`tests/observer.rs`: PI loop tracking a jump to 10 rad/s and a
+//! Measured on Table 3.2 (`tests/control/observer.rs`: PI loop tracking a jump to 10 rad/s and a
 //! sinusoid, observer started 1 A and 5 rad/s off), after 0.1 s:
 //! * 1 kHz updates, 4096 counts/rev: |ω̂ − ω| ≤ 0.10 rad/s, |î − i| ≤ 0.034 A, e_i within one
 //!   count; the same with either input model;

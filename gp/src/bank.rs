@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{GpError, check_finite, check_len};
-use crate::model::{GpConfig, GpModel, ModelData, PredictWorkspace, check_training};
+use crate::error::{GpError, check_finite, check_len, check_training};
+use crate::model::{GpConfig, GpModel, ModelData, PredictWorkspace};
 
 /// What a GP of the bank predicts (thesis Fig. 7.7–7.10).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]

@@ -85,3 +85,22 @@ pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Resu
         })
     }
 }
+
+/// Validates a training set: row-major `x` with `dim` columns, one target per row.
+pub(crate) fn check_training(x: &[f64], dim: usize, y: &[f64]) -> Result<(), GpError> {
+    if dim == 0 {
+        return Err(GpError::Empty("input dimension is 0"));
+    }
+    if y.is_empty() {
+        return Err(GpError::Empty("no training points"));
+    }
+    let expected = y.len().checked_mul(dim).ok_or(GpError::DimensionMismatch {
+        what: "x (rows × dim)",
+        expected: usize::MAX,
+        got: x.len(),
+    })?;
+    check_len("x (rows × dim)", expected, x.len())?;
+    check_finite("x", x)?;
+    check_finite("y", y)?;
+    Ok(())
+}

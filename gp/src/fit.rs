@@ -11,7 +11,7 @@
 use faer::Par;
 use serde::{Deserialize, Serialize};
 
-use crate::error::GpError;
+use crate::error::{GpError, check_training};
 use crate::kernel::{Hyperparams, LogParams};
 use crate::lbfgs::{LbfgsOptions, Objective, minimize};
 use crate::lml::ExactLml;
@@ -234,7 +234,7 @@ pub fn log_marginal_likelihood(
     y: &[f64],
     hyper: &Hyperparams,
 ) -> Result<(f64, Vec<f64>), GpError> {
-    crate::model::check_training(x, dim, y)?;
+    check_training(x, dim, y)?;
     hyper.validate(dim)?;
     let idx: Vec<usize> = (0..y.len()).collect();
     let mut work = ExactLml::new(x, dim, &idx, y, 0.0, Par::Seq);

@@ -25,6 +25,18 @@ pub(crate) fn soa_scaled_all(x: &[f64], d: usize, scale: &[f64]) -> Vec<f64> {
     soa_scaled(x, d, &idx, scale)
 }
 
+/// Row-major copy of the SoA array `z` of `m` points, coordinate `k` divided by `inv_l[k]`
+/// (the inverse of [`soa_scaled_all`] with `scale = inv_l`).
+pub(crate) fn soa_to_rows_unscaled(z: &[f64], m: usize, d: usize, inv_l: &[f64]) -> Vec<f64> {
+    let mut rows = vec![0.0; m * d];
+    for j in 0..m {
+        for k in 0..d {
+            rows[j * d + k] = z[k * m + j] / inv_l[k];
+        }
+    }
+    rows
+}
+
 /// Coordinate `k` of point `j` of an SoA array of `n` points.
 #[inline]
 pub(crate) fn soa_point(z: &[f64], n: usize, d: usize, j: usize, out: &mut [f64]) {

@@ -14,7 +14,7 @@ use crate::config::{HessianMode, NmpcConfig};
 use crate::discrete::{Discretization, NodeVal, StageLin};
 use crate::problem::{Problem, StateQuad, Vec9, projected_gradient_inf};
 use crate::riccati::{Pattern, S9, StageQ, add_curvature};
-use crate::solver::{ExitReason, SolveStatus};
+use crate::status::{ExitReason, SolveStatus};
 
 /// Accept a step when the actual decrease is at least this fraction of the model's.
 const ETA: f64 = 1e-4;

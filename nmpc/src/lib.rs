@@ -96,7 +96,7 @@
 //! [`reference::spectral_projected_gradient`] is an independent first-order method on
 //! [`CostFunction`], used by the tests to check the solver.
 
-pub mod clock;
+pub use atoc_control::clock;
 pub mod config;
 pub mod cost_function;
 mod ddp;
@@ -106,6 +106,7 @@ pub mod problem;
 pub mod reference;
 mod riccati;
 pub mod solver;
+pub mod status;
 pub mod target;
 pub mod warm;
 
@@ -114,6 +115,7 @@ pub use clock::{Clock, NoClock};
 pub use config::{HessianMode, NmpcConfig, NmpcWeights};
 pub use cost_function::CostFunction;
 pub use error::NmpcError;
-pub use solver::{ExitReason, NmpcSolver, Solution, SolveStatus, WarmStart};
+pub use solver::{NmpcSolver, Solution, WarmStart};
+pub use status::{ExitReason, SolveStatus};
 pub use target::TargetState;
 pub use warm::{cold_start, shift_warm_start};

@@ -8,6 +8,7 @@ use crate::cost_function::check_state;
 use crate::ddp::Workspace;
 use crate::discrete::Discretization;
 use crate::error::NmpcError;
+use crate::status::SolveStatus;
 use crate::target::TargetState;
 
 /// Where a solve starts.
@@ -15,35 +16,9 @@ use crate::target::TargetState;
 pub enum WarmStart<'a> {
     /// Every input at the upper bound (thesis 8.1).
     Cold,
-    /// A given sequence of 2N inputs (e.g. [`crate::shift_warm_start`] of the previous
+    /// A given sequence of 2N inputs (e.g. [`crate::warm::shift_warm_start`] of the previous
     /// solution); values outside the bounds are projected onto them.
     Sequence(&'a [f64]),
-}
-
-/// Why a solve stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum ExitReason {
-    /// Projected-gradient residual within tolerance.
-    Converged,
-    /// Iteration budget spent.
-    MaxIterations,
-    /// Time budget spent (per the `Clock` given to `solve`).
-    TimeBudget,
-    /// No step decreased the cost (line search failed at the largest regularisation).
-    NoProgress,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SolveStatus {
-    pub exit: ExitReason,
-    /// Backward/forward pass pairs performed.
-    pub iterations: u32,
-    /// `J(u)` at the returned inputs.
-    pub cost: f64,
-    /// `‖P(u − ∇J(u)) − u‖∞` at the returned inputs.
-    pub projected_gradient_inf: f64,
-    /// Time spent, from the `Clock` (0 with `NoClock`).
-    pub solve_time_s: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -10,7 +10,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::keys::KeyError;
+use crate::key_error::KeyError;
 
 /// Longest id accepted, in bytes: ids are names, not payloads.
 pub const MAX_ID_LEN: usize = 128;

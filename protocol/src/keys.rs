@@ -11,31 +11,14 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::id::Id;
+pub use crate::key_error::KeyError;
 use crate::message::MessageKind;
 
 /// First chunk of every atoc key.
 pub const ROOT: &str = "atoc";
 
-/// Why a key or an id was refused.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum KeyError {
-    #[error("empty id")]
-    EmptyId,
-    #[error("id of {len} bytes is longer than {max}")]
-    IdTooLong { len: usize, max: usize },
-    #[error("id {id:?} contains forbidden character {ch:?}")]
-    ForbiddenChar { id: String, ch: char },
-    #[error("id {id:?} starts with '@' (reserved for Zenoh verbatim chunks)")]
-    ReservedPrefix { id: String },
-    #[error("key {0:?} is not under `atoc/<world>/`")]
-    NotAtoc(String),
-    #[error("key {0:?} matches no atoc key")]
-    Unrecognized(String),
-    #[error("unknown liveliness role {0:?} (expected world-sim, compute-node, agent or router)")]
-    UnknownRole(String),
-    #[error("key is for world {got:?}, expected {expected:?}")]
-    WrongWorld { expected: String, got: String },
-}
+/// The world every service joins unless told otherwise (`--world`, `ATOC_WORLD`).
+pub const DEFAULT_WORLD: &str = "default";
 
 /// Which kind of service holds a liveliness token `alive/<role>/<id>`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 //! services map [`WireFormat`] to Zenoh encodings with [`WireFormat::encoding`] and
 //! [`WireFormat::from_encoding`].
 //!
-//! This crate is the authority on keys and messages (DESIGN.md's table was the starting point).
+//! This crate is the authority on keys and messages.
 //!
 //! # Keys
 //!
@@ -66,7 +66,9 @@
 //! ```
 
 mod codec;
+mod horizon;
 mod id;
+mod key_error;
 mod keys;
 mod message;
 mod messages;
@@ -77,8 +79,9 @@ pub use codec::{
     decode_as, decode_as_with_encoding, decode_unvalidated, decode_with_encoding, encode,
     encode_checked, encoding_for,
 };
+pub use horizon::{Horizon, HorizonError};
 pub use id::{Id, MAX_ID_LEN, validate_id};
-pub use keys::{KeyError, KeyKind, Keys, ParsedKey, ROOT, Role, parse_key};
+pub use keys::{DEFAULT_WORLD, KeyError, KeyKind, Keys, ParsedKey, ROOT, Role, parse_key};
 pub use message::{Message, MessageKind, PROTOCOL_VERSION, Payload, UnknownKind};
 pub use messages::*;
 pub use validate::ValidationError;

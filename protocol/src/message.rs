@@ -10,7 +10,7 @@ use crate::validate::ValidationError;
 
 /// Wire protocol version, written first in every payload. Bump it on any change to a
 /// message's fields, their order, or the order of [`Message`]'s variants.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// A message type that travels inside [`Message`].
 pub trait Payload: Sized + Into<Message> {

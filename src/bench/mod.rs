@@ -22,6 +22,7 @@ pub mod chase;
 pub mod ipopt;
 pub mod ours;
 pub mod panoc;
+pub mod remote;
 pub mod report;
 
 use std::path::PathBuf;

@@ -4,6 +4,7 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use atoc_bus::MonotonicClock;
 use atoc_control::DdrModel;
 use atoc_nmpc::{ExitReason, NmpcConfig, NmpcSolver, SolveStatus, WarmStart, shift_warm_start};
 use tracing::{debug, info};
@@ -11,7 +12,6 @@ use tracing::{debug, info};
 use super::chase::{Chase, ChaseScenario};
 use super::report::JobOutcome;
 use super::{Job, Mode};
-use crate::clock::WallClock;
 use crate::instance::Problem;
 
 fn outcome(times_ms: Vec<f64>, st: &SolveStatus) -> JobOutcome {
@@ -33,7 +33,7 @@ pub fn run(
     repeats: usize,
 ) -> Result<Vec<Job>> {
     let mut solver = NmpcSolver::new(model.clone(), *config).context("building our solver")?;
-    let clock = WallClock::new();
+    let clock = MonotonicClock::new();
     let mut chase = Chase::new(model.clone(), config.ts_s, scenario);
     let problem = |chase: &Chase, warm: Option<Vec<f64>>| Problem {
         horizon,

@@ -16,16 +16,8 @@ pub struct JobOutcome {
     pub converged: bool,
 }
 
-/// Nearest-rank percentile (`q` in (0, 1]); NaN for no data. The CasADi script uses the same.
-pub fn percentile(values: &[f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    let mut s: Vec<f64> = values.to_vec();
-    s.sort_by(f64::total_cmp);
-    let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    s[rank - 1]
-}
+/// Nearest-rank, as the CasADi script computes it.
+pub use atoc_control::stats::percentile;
 
 /// Relative tolerance under which two final costs count as equal.
 pub const COST_TIE_REL: f64 = 1e-9;
@@ -166,17 +158,6 @@ pub fn table(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn percentile_is_nearest_rank() {
-        let v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
-        assert_eq!(percentile(&v, 0.5), 50.0);
-        assert_eq!(percentile(&v, 0.99), 99.0);
-        assert_eq!(percentile(&v, 1.0), 100.0);
-        assert_eq!(percentile(&[3.0], 0.99), 3.0);
-        assert_eq!(percentile(&[2.0, 1.0], 0.5), 1.0);
-        assert!(percentile(&[], 0.5).is_nan());
-    }
 
     fn outcome(t: &[f64], cost: f64, it: u32) -> JobOutcome {
         JobOutcome {

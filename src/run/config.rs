@@ -2,8 +2,8 @@
 //! config file would hold it.
 
 use atoc_agent::AgentConfig;
-use atoc_compute_node::ServiceConfig as NodeConfig;
-use atoc_world_sim::ServiceConfig as WorldSimConfig;
+use atoc_compute_node::ComputeNodeConfig;
+use atoc_world_sim::WorldSimConfig;
 use serde::{Deserialize, Serialize};
 
 /// The built-in default of `atoc run` (the file is shipped and parsed in a test).
@@ -13,10 +13,10 @@ pub const DEFAULT_RUN_TOML: &str = include_str!("../../deploy/config/run.toml");
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
     pub world_sim: WorldSimConfig,
-    pub compute_node: NodeConfig,
+    pub compute_node: ComputeNodeConfig,
     /// Template for every robot's agent; `robot` is set from each `[[world_sim.world.robot]]`.
     pub agent: AgentConfig,
-    /// Errors are scored after this much simulated time \[s\] (the 5 s transient).
+    /// Errors are scored after this much simulated time \[s\] (default 5 s: the start-up transient).
     pub transient_s: f64,
     /// Below this planar target speed the heading of motion is undefined (m/s).
     pub heading_min_speed_mps: f64,
@@ -28,7 +28,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         Self {
             world_sim: WorldSimConfig::default(),
-            compute_node: NodeConfig::default(),
+            compute_node: ComputeNodeConfig::default(),
             agent: AgentConfig::default(),
             transient_s: 5.0,
             heading_min_speed_mps: 0.1,

@@ -62,7 +62,7 @@ pub struct RunArgs {
     /// Horizon N of the fixed policy.
     #[arg(long)]
     pub horizon: Option<usize>,
-    /// Where to solve: local, remote, remote_with_fallback.
+    /// Where to solve: onboard, remote, remote_with_fallback.
     #[arg(long)]
     pub placement: Option<String>,
     /// Wire format on the in-process bus.
@@ -72,14 +72,7 @@ pub struct RunArgs {
 
 /// The run configuration in `path`, or the built-in one.
 pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
-    match path {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            RunConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))
-        }
-        None => RunConfig::from_toml_str(DEFAULT_RUN_TOML).context("the built-in run config"),
-    }
+    Ok(atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?)
 }
 
 /// Merge the command-line overrides into the configuration.
@@ -89,8 +82,8 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
         cfg.world_sim.world.scenario = s.clone();
     }
     if args.realtime {
-        cfg.world_sim.clock = atoc_world_sim::ClockMode::Realtime;
-        cfg.agent.clock = atoc_agent::config::ClockMode::Realtime;
+        cfg.world_sim.clock = atoc_protocol::ClockMode::Realtime;
+        cfg.agent.clock = atoc_protocol::ClockMode::Realtime;
     }
     if let Some(p) = &args.policy {
         cfg.agent.policy.kind = serde_json::from_value(serde_json::Value::String(p.clone()))
@@ -109,7 +102,7 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     if let Some(p) = &args.placement {
         cfg.agent.policy.placement = serde_json::from_value(serde_json::Value::String(p.clone()))
             .with_context(|| {
-            format!("placement {p:?}: expected local, remote or remote_with_fallback")
+            format!("placement {p:?}: expected onboard, remote or remote_with_fallback")
         })?;
     }
     if let Some(d) = args.chase.duration_s {

@@ -31,7 +31,7 @@ pub struct RunSummary {
     pub missed_deadlines: u64,
     pub steps: u64,
     pub remote_solves: u64,
-    pub local_solves: u64,
+    pub onboard_solves: u64,
     pub fallbacks: u64,
     pub held_previous: u64,
     pub rejected_messages: u64,
@@ -99,7 +99,7 @@ impl RunSummary {
             missed_deadlines: world.missed_deadlines_total + sum(|a| a.missed_deadlines),
             steps: world.steps,
             remote_solves: sum(|a| a.remote_fresh),
-            local_solves: sum(|a| a.local_solves),
+            onboard_solves: sum(|a| a.onboard_solves),
             fallbacks: sum(|a| a.fallbacks.total()),
             held_previous: sum(|a| a.held_previous),
             rejected_messages,
@@ -151,8 +151,8 @@ impl RunSummary {
         let _ = writeln!(s, "  missed deadlines    {:>10}", self.missed_deadlines);
         let _ = writeln!(
             s,
-            "  solves local/remote {:>10} / {}",
-            self.local_solves, self.remote_solves
+            "  solves onboard/remote {:>10} / {}",
+            self.onboard_solves, self.remote_solves
         );
         let _ = writeln!(
             s,
@@ -161,10 +161,10 @@ impl RunSummary {
         );
         let _ = writeln!(s, "  rejected messages   {:>10}", self.rejected_messages);
         for a in &self.agents {
-            for t in &a.local_solve_ms {
+            for t in &a.onboard_solve_ms {
                 let _ = writeln!(
                     s,
-                    "  {} local  N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+                    "  {} onboard N={:<3} solves {:>6}  mean {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
                     a.robot, t.horizon, t.count, t.mean_ms, t.p50_ms, t.p99_ms, t.max_ms
                 );
             }

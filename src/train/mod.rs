@@ -20,12 +20,12 @@ use atoc_allocator::generate::{GenerateContext, generate};
 use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
 use atoc_allocator::svg::{Panel, scatter_svg};
 use atoc_allocator::validation::{ValidationReport, ValidationRow, validate_bank};
+use atoc_bus::MonotonicClock;
 use atoc_gp::{GpKey, GpOutput};
 use atoc_nmpc::TargetState;
 use clap::Args;
 use serde::Serialize;
 
-use crate::clock::WallClock;
 use crate::run::RunConfig;
 pub use config::{DEFAULT_TRAIN_TOML, TrainConfig};
 
@@ -96,7 +96,7 @@ fn workers(cfg: &TrainConfig) -> usize {
 fn trajectories(cfg: &TrainConfig, ts_s: f64, min_speed_mps: f64) -> Result<Vec<TargetState>> {
     let mut out = Vec::new();
     for name in &cfg.scenarios {
-        let sc = atoc_world_sim::service::load_scenario(name)
+        let sc = atoc_world_sim::scenario::load_scenario(name)
             .with_context(|| format!("scenario {name:?}"))?;
         let traj = sc.trajectory();
         let steps = (traj.end_s() / ts_s).floor() as usize;
@@ -182,7 +182,7 @@ fn dataset(
         }
     }
     let targets = trajectories(cfg, agent.ts_s, run.heading_min_speed_mps)?;
-    let clock = WallClock::new();
+    let clock = MonotonicClock::new();
     let bar = progress_bar(cfg.generator.total_solves(), args.no_progress);
     let progress = |n: u64| bar.inc(n);
     let ctx = GenerateContext {
@@ -221,16 +221,7 @@ fn output_label(o: GpOutput) -> (&'static str, &'static str) {
 }
 
 pub fn run(args: &TrainArgs) -> Result<()> {
-    let mut cfg = match &args.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            TrainConfig::from_toml_str(&text).with_context(|| format!("parsing {}", p.display()))?
-        }
-        None => {
-            TrainConfig::from_toml_str(DEFAULT_TRAIN_TOML).context("the built-in train config")?
-        }
-    };
+    let mut cfg: TrainConfig = atoc_bus::load_toml_or(args.config.as_deref(), DEFAULT_TRAIN_TOML)?;
     if args.quick {
         cfg = cfg.quick();
     }
@@ -250,7 +241,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let data_path = args.out.join("dataset.csv");
     let (ds, reused, generation_wall_s) = dataset(&data_path, &cfg, &run_cfg, args)?;
 
-    let clock = WallClock::new();
+    let clock = MonotonicClock::new();
     let started = Instant::now();
     let fitted =
         fit_bank(&ds, cfg.features, &cfg.gp, workers(&cfg), &clock).context("fitting the GPs")?;
@@ -355,6 +346,5 @@ fn time_predictions(model: &AllocatorModel, ds: &Dataset) -> Result<f64> {
     if times.is_empty() {
         return Ok(f64::NAN);
     }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
+    Ok(atoc_control::stats::percentile(&times, 0.5))
 }

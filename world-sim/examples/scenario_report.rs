@@ -1,7 +1,7 @@
 //! Print each built-in scenario's duration and actuation peaks, or the error that rejects it.
 //! `cargo run -p atoc-world-sim --example scenario_report`
 fn main() {
-    for name in atoc_world_sim::builtin::names() {
+    for name in atoc_world_sim::scenario::builtin::names() {
         match atoc_world_sim::Scenario::builtin(name) {
             Ok(s) => {
                 let a = s.actuation();

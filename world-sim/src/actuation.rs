@@ -11,6 +11,7 @@
 //! checked: the heading of a near-zero velocity is not a motion the agent must follow (the
 //! same reasoning as ε_v in 3.2.13).
 
+use atoc_control::check::{InvalidValue, all_finite, non_negative, positive};
 use serde::{Deserialize, Serialize};
 
 use crate::error::ScenarioError;
@@ -71,18 +72,17 @@ impl ActuationLimits {
     }
 
     pub(crate) fn validate(&self) -> Result<(), ScenarioError> {
-        let ok = |v: f64| v.is_finite() && v > 0.0;
-        let valid = ok(self.wheel_radius_m)
-            && ok(self.axle_length_m)
-            && ok(self.wheel_speed_max_radps)
-            && (0.0..1.0).contains(&self.margin)
-            && self.stationary_speed_mps.is_finite()
-            && self.stationary_speed_mps >= 0.0;
-        if !valid {
-            return Err(ScenarioError::invalid(
-                "actuation limits",
-                format!("out of range: {self:?}"),
-            ));
+        let at = ScenarioError::at("actuation limits");
+        positive("wheel_radius_m", self.wheel_radius_m).map_err(at)?;
+        positive("axle_length_m", self.axle_length_m).map_err(at)?;
+        positive("wheel_speed_max_radps", self.wheel_speed_max_radps).map_err(at)?;
+        non_negative("stationary_speed_mps", self.stationary_speed_mps).map_err(at)?;
+        if !(0.0..1.0).contains(&self.margin) {
+            return Err(at(InvalidValue {
+                field: "margin".into(),
+                value: self.margin,
+                expected: "in [0, 1)",
+            }));
         }
         Ok(())
     }
@@ -128,11 +128,11 @@ pub fn check(traj: &Trajectory, lim: &ActuationLimits) -> Result<ActuationReport
                 lim.margin * 100.0
             ),
         };
-        if !(v.is_finite() && omega.is_finite()) {
-            return Err(ScenarioError::invalid(
-                traj.label_at(t),
-                format!("reference not finite at t = {t} s"),
-            ));
+        if let Err(value) = all_finite("v_t, ω_t", &[v, omega]) {
+            return Err(ScenarioError::Invalid {
+                what: format!("{} at t = {t} s", traj.label_at(t)),
+                value,
+            });
         }
         if v > lim.speed_limit_mps() {
             return Err(fail("ground speed", v, lim.speed_limit_mps(), "m/s"));

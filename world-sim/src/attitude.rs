@@ -60,17 +60,6 @@ pub fn reorthonormalize(r: &Matrix3<f64>) -> Matrix3<f64> {
     r * (Matrix3::identity() * 3.0 - r.transpose() * r) * 0.5
 }
 
-/// Wrap an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let w = a - tau * (a / tau).round();
-    if w <= -std::f64::consts::PI {
-        w + tau
-    } else {
-        w
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,13 +91,6 @@ mod tests {
             let em = euler_from_rotation(&(rot * step.transpose()));
             let fd = (ep - em) / (2.0 * h);
             prop_assert!((fd - euler_rates(&e, &w)).norm() < 1e-6 * (1.0 + w.norm()));
-        }
-
-        #[test]
-        fn wrap_is_in_range_and_equivalent(a in -100.0f64..100.0) {
-            let w = wrap_angle(a);
-            prop_assert!(w > -std::f64::consts::PI - 1e-12 && w <= std::f64::consts::PI + 1e-12);
-            prop_assert!(((a - w) / std::f64::consts::TAU - ((a - w) / std::f64::consts::TAU).round()).abs() < 1e-9);
         }
     }
 

@@ -1,7 +1,7 @@
 //! The world configuration (TOML).
 //!
 //! ```toml
-//! world_id = "w0"            # key prefix atoc/<world_id>/ (used by the service)
+//! world_id = "default"       # key prefix atoc/<world_id>/ (used by the service)
 //! seed = 0                   # encoder noise streams
 //! fine_step_ns = 1000000     # integration step (1 kHz)
 //! scenario = "thesis"        # built-in name or file, resolved by the caller
@@ -31,7 +31,7 @@ use crate::error::WorldError;
 use crate::quad_params::QuadrotorConfig;
 
 fn default_world_id() -> String {
-    "w0".into()
+    atoc_protocol::DEFAULT_WORLD.into()
 }
 fn default_fine_step() -> u64 {
     1_000_000

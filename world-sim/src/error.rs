@@ -1,6 +1,7 @@
 //! Typed errors of the world core.
 
 use atoc_control::ModelError;
+use atoc_control::check::InvalidValue;
 use thiserror::Error;
 
 /// A scenario that cannot be parsed, is malformed, or asks more than the agent can do.
@@ -8,8 +9,9 @@ use thiserror::Error;
 pub enum ScenarioError {
     #[error("scenario TOML: {0}")]
     Parse(String),
-    #[error("scenario {what}: {reason}")]
-    Invalid { what: String, reason: String },
+    /// A number out of range; `what` is the part of the scenario, e.g. `takeoff`.
+    #[error("scenario {what}: {value}")]
+    Invalid { what: String, value: InvalidValue },
     /// Assumption 1 of 5.1 violated: the ground projection is faster than the agent.
     #[error(
         "{segment} exceeds the agent's actuation at t = {t_s:.2} s: {quantity} {value:.4} {unit} \
@@ -27,13 +29,17 @@ pub enum ScenarioError {
     },
     #[error("no built-in scenario named {name:?} (known: {known})")]
     UnknownBuiltin { name: String, known: String },
+    /// Neither a built-in name nor a readable file.
+    #[error("scenario {spec:?}: {reason}")]
+    Source { spec: String, reason: String },
 }
 
 impl ScenarioError {
-    pub(crate) fn invalid(what: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self::Invalid {
-            what: what.into(),
-            reason: reason.into(),
+    /// A `map_err` adapter: the failed check, in the part `what` of the scenario.
+    pub(crate) fn at(what: &str) -> impl Fn(InvalidValue) -> Self + Copy + '_ {
+        move |value| Self::Invalid {
+            what: what.to_string(),
+            value,
         }
     }
 }

@@ -5,7 +5,7 @@
 //!
 //! - [`trajectory`]: the C³ reference (lines, arcs with fixed v/ω and growing speed,
 //!   figure-eights, rest-to-rest waypoints; septic blends at junctions).
-//! - [`scenario`]: the TOML format (documented there), its build and checks;
+//! - [`scenario`]: the TOML format, its build and checks, built-in and file scenarios;
 //!   [`actuation`]: assumption 1 of 5.1 (the ground projection within the agent's wheels).
 //! - [`quad_params`], [`quadrotor`], [`attitude`]: the model, controller and integrator.
 //! - [`robot`], [`encoder`]: the DDRs, their command queues and encoders.
@@ -28,11 +28,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Equation numbers refer to the thesis (`shared/thesis.md`).
+//! Equation numbers refer to the thesis *Nonlinear model predictive control optimization for autonomous mobile robots*.
 
 pub mod actuation;
 pub mod attitude;
-pub mod builtin;
 pub mod config;
 pub mod encoder;
 pub mod error;
@@ -52,6 +51,6 @@ pub use error::{ScenarioError, WorldError};
 pub use quad_params::{PositionYawGains, QuadParams, QuadrotorConfig};
 pub use quadrotor::{ControlOutput, QuadState, Quadrotor};
 pub use scenario::{Scenario, ScenarioSpec};
-pub use service::{ClockMode, ServiceConfig, ServiceError, WorldReport};
+pub use service::{ServiceError, WorldReport, WorldSimConfig, WorldSimOverrides};
 pub use trajectory::{RefSample, Trajectory};
 pub use world::{UavTruth, UgvTruth, World};

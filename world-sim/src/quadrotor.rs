@@ -23,11 +23,12 @@
 //! split into substeps no longer than half the RK4 bound (6.1.10) of the attitude loop
 //! `J s² + K_da s + K_pa`, and R is pulled back onto SO(3) after each substep.
 
+use atoc_control::angle::wrap_pi;
 use atoc_control::rk4;
 use nalgebra::{Complex, Matrix3, SVector, Vector3, Vector4};
 
 use crate::attitude::{
-    euler_from_rotation, euler_rates, reorthonormalize, rotation_from_euler, skew, wrap_angle,
+    euler_from_rotation, euler_rates, reorthonormalize, rotation_from_euler, skew,
 };
 use crate::error::WorldError;
 use crate::quad_params::{PositionYawGains, QuadParams, QuadrotorConfig, WrenchMap};
@@ -223,7 +224,7 @@ impl Quadrotor {
         let att_err = Vector3::new(
             phi_d - euler[0],
             theta_d - euler[1],
-            wrap_angle(r.yaw_rad - euler[2]),
+            wrap_pi(r.yaw_rad - euler[2]),
         );
         let torque_cmd = Vector3::from(gn.kda).component_mul(&(att_rate_d - att_rate))
             + Vector3::from(gn.kpa).component_mul(&att_err);

@@ -14,6 +14,7 @@
 //! the unit circle for every `0 < f_c < f_s/2` (the map sends the left half-plane inside it).
 //! Realised in transposed direct form II.
 
+use atoc_control::check::{InvalidValue, positive};
 use nalgebra::Complex;
 
 use super::error::CameraError;
@@ -31,19 +32,14 @@ pub struct Butterworth2 {
 impl Butterworth2 {
     /// Designs the filter; `0 < cutoff_hz < sample_rate_hz / 2`.
     pub fn new(cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self, CameraError> {
-        if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
-            return Err(CameraError::InvalidConfig {
-                field: "sample_rate_hz",
-                value: sample_rate_hz,
-                reason: "must be finite and > 0",
-            });
-        }
+        positive("sample_rate_hz", sample_rate_hz)?;
         if !(cutoff_hz.is_finite() && cutoff_hz > 0.0 && cutoff_hz < 0.5 * sample_rate_hz) {
-            return Err(CameraError::InvalidConfig {
-                field: "cutoff_hz",
+            return Err(InvalidValue {
+                field: "cutoff_hz".into(),
                 value: cutoff_hz,
-                reason: "must be in (0, sample_rate/2)",
-            });
+                expected: "in (0, sample_rate/2)",
+            }
+            .into());
         }
         let k = (std::f64::consts::PI * cutoff_hz / sample_rate_hz).tan();
         let r2 = std::f64::consts::SQRT_2;

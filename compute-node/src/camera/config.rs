@@ -6,6 +6,7 @@
 //! Dropout and latency default to 0, matching assumptions 3 and 4 of 5.1 (measures arrive
 //! continuously, no latency).
 
+use atoc_control::check::{InvalidValue, all_finite, non_negative, positive};
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -16,7 +17,7 @@ use super::frames::isometry_from_rpy;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
-    /// Frame rate, Hz. Default 30 (a common camera rate; the default). It sets the
+    /// Frame rate, Hz. Default 30 (a common camera rate). It sets the
     /// Butterworth sample period; [`super::CameraEstimator::observe`] is called once per frame.
     pub rate_hz: f64,
     /// Pose of the camera in the world frame.
@@ -195,39 +196,17 @@ impl Default for ProjectionConfig {
     }
 }
 
-fn check(
-    ok: bool,
-    field: &'static str,
-    value: f64,
-    reason: &'static str,
-) -> Result<(), CameraError> {
+/// A range check the shared validators do not cover.
+fn require(ok: bool, field: &str, value: f64, expected: &'static str) -> Result<(), InvalidValue> {
     if ok {
         Ok(())
     } else {
-        Err(CameraError::InvalidConfig {
-            field,
+        Err(InvalidValue {
+            field: field.to_string(),
             value,
-            reason,
+            expected,
         })
     }
-}
-
-fn non_negative(field: &'static str, value: f64) -> Result<(), CameraError> {
-    check(
-        value.is_finite() && value >= 0.0,
-        field,
-        value,
-        "must be finite and >= 0",
-    )
-}
-
-fn positive(field: &'static str, value: f64) -> Result<(), CameraError> {
-    check(
-        value.is_finite() && value > 0.0,
-        field,
-        value,
-        "must be finite and > 0",
-    )
 }
 
 impl DetectorConfig {
@@ -237,18 +216,19 @@ impl DetectorConfig {
         }
         non_negative("detector.orientation_std_rad", self.orientation_std_rad)?;
         let p = self.dropout_probability;
-        check(
+        require(
             (0.0..=1.0).contains(&p),
             "detector.dropout_probability",
             p,
-            "must be in [0, 1]",
+            "in [0, 1]",
         )?;
-        check(
+        require(
             self.latency_s.is_finite() && (0.0..1e6).contains(&self.latency_s),
             "detector.latency_s",
             self.latency_s,
-            "must be in [0, 1e6) s",
-        )
+            "in [0, 1e6) s",
+        )?;
+        Ok(())
     }
 }
 
@@ -259,7 +239,8 @@ impl UavFilterConfig {
             "uav_filter.initial_velocity_std_mps",
             self.initial_velocity_std_mps,
         )?;
-        positive("uav_filter.min_position_std_m", self.min_position_std_m)
+        positive("uav_filter.min_position_std_m", self.min_position_std_m)?;
+        Ok(())
     }
 }
 
@@ -280,7 +261,8 @@ impl UgvFilterConfig {
             self.initial_yaw_rate_std_radps,
         )?;
         positive("ugv_filter.min_position_std_m", self.min_position_std_m)?;
-        positive("ugv_filter.min_yaw_std_rad", self.min_yaw_std_rad)
+        positive("ugv_filter.min_yaw_std_rad", self.min_yaw_std_rad)?;
+        Ok(())
     }
 }
 
@@ -289,7 +271,8 @@ impl ProjectionConfig {
     pub fn validate(&self) -> Result<(), CameraError> {
         non_negative("projection.speed_hold_mps", self.speed_hold_mps)?;
         positive("projection.cutoff_hz", self.cutoff_hz)?;
-        positive("projection.max_gap_s", self.max_gap_s)
+        positive("projection.max_gap_s", self.max_gap_s)?;
+        Ok(())
     }
 }
 
@@ -297,23 +280,19 @@ impl CameraConfig {
     /// Checks every field (ranges, finiteness, cut-off below Nyquist).
     pub fn validate(&self) -> Result<(), CameraError> {
         positive("rate_hz", self.rate_hz)?;
-        for v in self
-            .world_from_camera
-            .position_m
-            .iter()
-            .chain(&self.world_from_camera.rpy_rad)
-        {
-            check(v.is_finite(), "world_from_camera", *v, "must be finite")?;
-        }
+        let pose = &self.world_from_camera;
+        all_finite("world_from_camera.position_m", &pose.position_m)?;
+        all_finite("world_from_camera.rpy_rad", &pose.rpy_rad)?;
         self.detector.validate()?;
         self.uav_filter.validate()?;
         self.ugv_filter.validate()?;
         self.projection.validate()?;
-        check(
+        require(
             self.projection.cutoff_hz < 0.5 * self.rate_hz,
             "projection.cutoff_hz",
             self.projection.cutoff_hz,
-            "must be below half the frame rate",
-        )
+            "below half the frame rate",
+        )?;
+        Ok(())
     }
 }

@@ -1,5 +1,6 @@
 //! Errors of the camera estimation pieces.
 
+use atoc_control::check::InvalidValue;
 use thiserror::Error;
 
 /// What can go wrong in the camera pipeline: bad configuration, non-finite input, time that
@@ -7,12 +8,8 @@ use thiserror::Error;
 /// leave their state untouched.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum CameraError {
-    #[error("invalid configuration: {field} = {value} ({reason})")]
-    InvalidConfig {
-        field: &'static str,
-        value: f64,
-        reason: &'static str,
-    },
+    #[error("invalid configuration: {0}")]
+    InvalidConfig(#[from] InvalidValue),
     #[error("{what} is not finite")]
     NonFinite { what: &'static str },
     #[error("time went back: {t_s} s is before the last update at {last_s} s")]

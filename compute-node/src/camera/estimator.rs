@@ -56,9 +56,12 @@ pub struct AgentEstimate {
     pub stamp_ns: u64,
 }
 
-/// The target projected onto the unicycle space (3.2.10–3.2.13), plus its altitude.
+/// The quadrotor (the target) as the camera sees it: its filtered position, projected with
+/// its velocity onto the unicycle space (3.2.10–3.2.13), plus its altitude. Named for the
+/// vehicle, like [`UavTruth`]: it goes out as `CameraUav`, and the agent's own
+/// `TargetEstimate` is what the agent makes of that message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TargetEstimate {
+pub struct UavEstimate {
     pub x_m: f64,
     pub y_m: f64,
     /// θ_t, unwrapped and low-passed, rad.
@@ -79,7 +82,7 @@ pub struct TargetEstimate {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum CameraOutput {
     Agent(AgentEstimate),
-    Target(TargetEstimate),
+    Target(UavEstimate),
 }
 
 /// Counters, for telemetry and tests.
@@ -233,7 +236,7 @@ impl CameraEstimator {
                     self.stats.filter_rejections += 1;
                     return None;
                 };
-                Some(CameraOutput::Target(TargetEstimate {
+                Some(CameraOutput::Target(UavEstimate {
                     x_m: pos.x,
                     y_m: pos.y,
                     theta_rad: proj.theta_rad,

@@ -13,7 +13,6 @@
 //! [`CameraEstimator`] strings these together; each piece is usable and tested on its own.
 //! No I/O and no clock: frame times are arguments.
 
-pub mod angle;
 pub mod butterworth;
 pub mod config;
 pub mod detector;
@@ -31,7 +30,7 @@ pub use config::{
 pub use detector::{DetectOutcome, Detection, Subject, TagDetector};
 pub use error::CameraError;
 pub use estimator::{
-    AgentEstimate, CameraEstimator, CameraOutput, CameraStats, TargetEstimate, UavTruth, UgvTruth,
+    AgentEstimate, CameraEstimator, CameraOutput, CameraStats, UavEstimate, UavTruth, UgvTruth,
 };
 pub use projection::{Projected, Projection};
 pub use uav_ekf::UavEkf;

@@ -15,7 +15,8 @@
 //! restarts it at the new heading (ω_t = 0). Before the first speed above ε_v there is no
 //! heading: θ_t = ω_t = 0 and `heading_valid` is false.
 
-use super::angle::unwrap_near;
+use atoc_control::angle::unwrap_near;
+
 use super::butterworth::Butterworth2;
 use super::config::ProjectionConfig;
 use super::error::CameraError;

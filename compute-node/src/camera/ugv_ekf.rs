@@ -30,9 +30,9 @@
 //! Output velocity `[v_x, v_y] = v·[cos θ, sin θ]`. First measurement: `[x, y, θ] = z`,
 //! `v = ω = 0`, `P = diag(R, σ_v0², σ_ω0²)`. Joseph-form update.
 
+use atoc_control::angle::wrap_pi;
 use nalgebra::{Matrix3, Matrix3x5, Matrix5, Vector2, Vector3, Vector5};
 
-use super::angle::wrap_pi;
 use super::config::UgvFilterConfig;
 use super::error::{CameraError, check_measurement};
 

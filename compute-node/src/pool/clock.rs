@@ -1,5 +1,5 @@
-//! Clocks handed to the solver: the service's monotonic clock, and the same clock counted in
-//! units of one request's time budget.
+//! Clocks handed to the solver: the pool's clock, and the same clock counted in units of one
+//! request's time budget.
 //!
 //! The solver stops when `clock.now_s() − t0 ≥ max_time_s`, with `max_time_s` fixed at
 //! construction. Each request brings its own budget `B` (its deadline minus its time in the
@@ -7,35 +7,13 @@
 //! [`BudgetClock`] that reads `t / B`: the solver then stops after `B` seconds of real time.
 //! With no budget (`B = ∞`) the clock stands still and only the iteration limit applies.
 
-use std::time::Instant;
+use std::sync::Arc;
 
 use atoc_nmpc::Clock;
 
-/// Seconds since construction, from `std::time::Instant` (monotonic).
-#[derive(Debug, Clone, Copy)]
-pub struct MonotonicClock {
-    origin: Instant,
-}
-
-impl MonotonicClock {
-    pub fn new() -> Self {
-        Self {
-            origin: Instant::now(),
-        }
-    }
-}
-
-impl Default for MonotonicClock {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Clock for MonotonicClock {
-    fn now_s(&self) -> f64 {
-        self.origin.elapsed().as_secs_f64()
-    }
-}
+/// The pool's time source, shared by the intake and the workers: `atoc_bus::MonotonicClock`
+/// in the service, a clock the test advances by hand in the tests (so none of them sleeps).
+pub type SharedClock = Arc<dyn Clock + Send + Sync>;
 
 /// `inner`'s time divided by a budget: one unit of this clock is the whole budget.
 pub struct BudgetClock<'a> {

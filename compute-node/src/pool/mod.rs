@@ -12,11 +12,12 @@
 //! 3. a worker takes the oldest job. One that waited past its deadline is answered
 //!    `Rejected` ("expired") unsolved; otherwise the time left, capped by the config's
 //!    `max_time_s`, becomes the solver's budget ([`clock::BudgetClock`]), and the reply is
-//!    `Solved{inputs, cost, status}` with the solve time measured on [`MonotonicClock`].
+//!    `Solved{inputs, cost, status}` with the solve time measured on the pool's clock ([`SharedClock`]).
 //!
 //! `deadline_ns = 0` means "no deadline": only the cap and the iteration limit apply.
 
 pub mod clock;
+mod error;
 pub mod request;
 pub mod stats;
 mod worker;
@@ -25,17 +26,16 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::Instant;
 
 use atoc_control::{DdrModel, DdrParams};
 use atoc_nmpc::{NmpcConfig, NmpcSolver};
 use atoc_protocol::{Id, NodeLoad, SolveOutcome, SolveReply, SolveRequest, WireFormat};
 
-pub use clock::{BudgetClock, MonotonicClock};
+pub use clock::{BudgetClock, SharedClock};
+pub use error::PoolError;
 pub use request::{Refusal, parse_request};
 pub use stats::{HorizonStats, PoolReport};
 
-use crate::service::ServiceError;
 use stats::{Counters, SolveTimes};
 
 /// What a pool needs.
@@ -56,8 +56,8 @@ pub struct PoolConfig {
 #[derive(Debug)]
 pub struct Job<T> {
     pub request: SolveRequest,
-    /// When the node received it: the deadline counts from here.
-    pub received: Instant,
+    /// When the node received it, on the pool's clock \[s\]: the deadline counts from here.
+    pub received_s: f64,
     /// Format of the reply.
     pub format: WireFormat,
     pub ctx: T,
@@ -94,6 +94,7 @@ pub(crate) struct Shared<T> {
     times: Mutex<SolveTimes>,
     last_stamp_ns: AtomicU64,
     reply: Arc<ReplyFn<T>>,
+    clock: SharedClock,
 }
 
 impl<T> Shared<T> {
@@ -127,13 +128,22 @@ pub struct Pool<T: Send + 'static> {
 
 impl<T: Send + 'static> Pool<T> {
     /// Builds one solver per worker (errors in the NMPC or DDR configuration come out here)
-    /// and starts the threads.
+    /// and starts the threads, timing on the monotonic wall clock.
     pub fn new(
         cfg: PoolConfig,
         reply: impl Fn(T, WireFormat, SolveReply) + Send + Sync + 'static,
-    ) -> Result<Self, ServiceError> {
+    ) -> Result<Self, PoolError> {
+        Self::with_clock(cfg, Arc::new(atoc_bus::MonotonicClock::new()), reply)
+    }
+
+    /// [`Pool::new`] on `clock`: queue waits, deadlines, budgets and solve times all read it.
+    pub fn with_clock(
+        cfg: PoolConfig,
+        clock: SharedClock,
+        reply: impl Fn(T, WireFormat, SolveReply) + Send + Sync + 'static,
+    ) -> Result<Self, PoolError> {
         if cfg.workers == 0 || cfg.capacity == 0 {
-            return Err(ServiceError::Config {
+            return Err(PoolError::Config {
                 field: if cfg.workers == 0 {
                     "workers"
                 } else {
@@ -169,6 +179,7 @@ impl<T: Send + 'static> Pool<T> {
             times: Mutex::new(SolveTimes::default()),
             last_stamp_ns: AtomicU64::new(0),
             reply: Arc::new(reply),
+            clock,
         });
         let pool = Self {
             shared,
@@ -179,7 +190,7 @@ impl<T: Send + 'static> Pool<T> {
             let handle = std::thread::Builder::new()
                 .name(format!("nmpc-{}-{i}", cfg.node))
                 .spawn(move || worker::run(shared, solver))
-                .map_err(|e| ServiceError::Thread(e.to_string()))?;
+                .map_err(|e| PoolError::Thread(e.to_string()))?;
             pool.handles
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
@@ -206,9 +217,15 @@ impl<T: Send + 'static> Pool<T> {
         Ok(())
     }
 
+    /// Now on the pool's clock \[s\]: what [`Pool::offer`] takes as the arrival time.
+    pub fn now_s(&self) -> f64 {
+        self.shared.clock.now_s()
+    }
+
     /// The intake of one raw request (the Zenoh callback): decode, check, enqueue; answers
     /// `Rejected` or `Busy` at once through the reply callback, never solves.
-    pub fn offer(&self, ctx: T, payload: Option<&[u8]>, encoding: Option<&str>, received: Instant) {
+    /// `received_s` is the arrival time on the pool's clock ([`Pool::now_s`]).
+    pub fn offer(&self, ctx: T, payload: Option<&[u8]>, encoding: Option<&str>, received_s: f64) {
         match parse_request(
             payload,
             encoding,
@@ -222,7 +239,7 @@ impl<T: Send + 'static> Pool<T> {
                 self.observe_stamp(request.stamp_ns);
                 let job = Job {
                     request,
-                    received,
+                    received_s,
                     format,
                     ctx,
                 };

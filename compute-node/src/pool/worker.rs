@@ -5,17 +5,16 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use atoc_nmpc::{Clock, DdrState, ExitReason, NmpcSolver, TargetState, WarmStart};
+use atoc_nmpc::{DdrState, ExitReason, NmpcSolver, TargetState, WarmStart};
 use atoc_protocol::{SolveExit, SolveOutcome, SolveStatus};
 
-use super::clock::{BudgetClock, MonotonicClock};
+use super::clock::BudgetClock;
 use super::stats::Counters;
 use super::{Job, Shared};
 
 pub(super) fn run<T: Send + 'static>(shared: Arc<Shared<T>>, mut solver: NmpcSolver) {
-    let clock = MonotonicClock::new();
     while let Some(job) = next_job(&shared) {
-        process(&shared, &mut solver, &clock, job);
+        process(&shared, &mut solver, job);
         shared.busy_workers.fetch_sub(1, Ordering::Relaxed);
     }
 }
@@ -44,15 +43,16 @@ fn exit_of(e: ExitReason) -> SolveExit {
     }
 }
 
-fn process<T>(shared: &Shared<T>, solver: &mut NmpcSolver, clock: &MonotonicClock, job: Job<T>) {
+fn process<T>(shared: &Shared<T>, solver: &mut NmpcSolver, job: Job<T>) {
+    let clock = &*shared.clock;
     let Job {
         request: req,
-        received,
+        received_s,
         format,
         ctx,
     } = job;
     let id = req.request_id;
-    let waited = received.elapsed();
+    let waited = Duration::from_secs_f64((clock.now_s() - received_s).max(0.0));
     let deadline = (req.deadline_ns > 0).then(|| Duration::from_nanos(req.deadline_ns));
     if let Some(d) = deadline
         && waited >= d

@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::camera::ugv_ekf::unicycle_transition;
 use crate::camera::{
     AgentEstimate, CameraConfig, CameraError, CameraEstimator, CameraOutput, CameraStats,
-    TargetEstimate, UavTruth, UgvTruth,
+    UavEstimate, UavTruth, UgvTruth,
 };
 
 /// Camera counters of a run.
@@ -69,7 +69,7 @@ pub struct CameraFeed {
     next_frame_ns: Option<u64>,
     pending: Option<Pending>,
     ugv_truth: BTreeMap<Id, (u64, [f64; 3])>,
-    uav: Option<TargetEstimate>,
+    uav: Option<UavEstimate>,
     ugvs: BTreeMap<Id, AgentEstimate>,
     report: CameraReport,
 }
@@ -228,7 +228,7 @@ impl CameraFeed {
         out
     }
 
-    fn target_at(&self, t: &TargetEstimate, tk: u64) -> CameraUav {
+    fn target_at(&self, t: &UavEstimate, tk: u64) -> CameraUav {
         let dt = dt_s(t.stamp_ns, tk).max(0.0);
         let v = self.estimator.uav_filter().velocity();
         let age_ns = tk.saturating_sub(t.stamp_ns);

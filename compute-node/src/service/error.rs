@@ -6,6 +6,8 @@ use atoc_nmpc::NmpcError;
 use thiserror::Error;
 
 use crate::camera::CameraError;
+use crate::config::ConfigError;
+use crate::pool::PoolError;
 
 /// What stops a compute node from starting (at run time it only counts and logs).
 #[derive(Debug, Error)]
@@ -24,6 +26,18 @@ pub enum ServiceError {
     Bus(#[from] BusError),
     #[error("zenoh: {0}")]
     Zenoh(String),
-    #[error("starting a worker thread: {0}")]
-    Thread(String),
+    #[error("pool: {0}")]
+    Pool(#[from] PoolError),
+}
+
+impl From<ConfigError> for ServiceError {
+    fn from(e: ConfigError) -> Self {
+        match e {
+            ConfigError::Invalid { field, reason } => Self::Config { field, reason },
+            ConfigError::Camera(e) => Self::Camera(e),
+            ConfigError::Nmpc(e) => Self::Nmpc(e),
+            ConfigError::File(e) => Self::Toml(e.to_string()),
+            ConfigError::Toml(e) => Self::Toml(e),
+        }
+    }
 }

@@ -24,7 +24,7 @@ pub use camera::{CameraFeed, CameraReport};
 pub use error::ServiceError;
 pub use solve::SolveServer;
 
-use crate::config::ServiceConfig;
+use crate::config::ComputeNodeConfig;
 use crate::pool::{PoolConfig, PoolReport};
 
 /// What a node did, returned by [`run`].
@@ -45,7 +45,7 @@ pub struct NodeReport {
 
 impl PoolConfig {
     /// The pool part of a service configuration (replies default to the bus's format).
-    pub fn from_service(cfg: &ServiceConfig, format: atoc_protocol::WireFormat) -> Self {
+    pub fn from_service(cfg: &ComputeNodeConfig, format: atoc_protocol::WireFormat) -> Self {
         Self {
             node: cfg.node.clone(),
             workers: cfg.worker_count(),
@@ -90,7 +90,7 @@ impl Publisher {
 /// Runs one compute node on `bus` until `shutdown` is true; see the module docs.
 pub async fn run(
     bus: Bus,
-    cfg: ServiceConfig,
+    cfg: ComputeNodeConfig,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<NodeReport, ServiceError> {
     cfg.validate()?;

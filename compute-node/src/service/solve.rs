@@ -8,7 +8,6 @@
 //! `get` is sent when the last handle of a query is dropped (eclipse-zenoh/zenoh#1409).
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use atoc_bus::Bus;
 use atoc_protocol::{
@@ -18,7 +17,7 @@ use zenoh::Wait;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::query::{Query, Queryable};
 
-use super::ServiceError;
+use super::error::ServiceError;
 use crate::pool::{Pool, PoolConfig, PoolReport};
 
 /// Encodes `reply` (a reply that fails validation becomes `Rejected`), replies, drops `query`.
@@ -70,10 +69,10 @@ impl SolveServer {
             .declare_queryable(key.as_str())
             .complete(true)
             .callback(move |query: Query| {
-                let received = Instant::now();
+                let received_s = intake.now_s();
                 let payload = query.payload().map(|p| p.to_bytes().into_owned());
                 let encoding = query.encoding().map(|e| e.to_string());
-                intake.offer(query, payload.as_deref(), encoding.as_deref(), received);
+                intake.offer(query, payload.as_deref(), encoding.as_deref(), received_s);
             })
             .await
             .map_err(|e| ServiceError::Zenoh(e.to_string()))?;

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::horizon::Horizon;
 use crate::id::Id;
 use crate::message::MessageKind;
 use crate::validate::{Checker, ValidationError};
@@ -9,17 +10,17 @@ use crate::validate::{Checker, ValidationError};
 /// Where the step's NMPC was planned to run.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Placement {
-    Local,
+    Onboard,
     Remote { node: Id },
 }
 
 /// What the applied command came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum DecisionOutcome {
-    /// This step's planned solve (local or remote) arrived in time.
+    /// This step's planned solve (onboard or remote) arrived in time.
     Fresh,
     /// The remote solve failed or was late; solved onboard instead.
-    FallbackLocal,
+    FallbackOnboard,
     /// No new solution: the next input of the previous sequence was applied.
     HeldPrevious,
     /// Nothing to apply: zero wheel speeds.
@@ -30,7 +31,7 @@ pub enum DecisionOutcome {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HorizonPrediction {
-    pub horizon: u16,
+    pub horizon: Horizon,
     pub omega_dr_radps: f64,
     pub omega_dl_radps: f64,
     pub time_s: f64,
@@ -42,14 +43,14 @@ pub struct HorizonPrediction {
 #[serde(deny_unknown_fields)]
 pub struct DecisionCounters {
     pub steps: u64,
-    pub local_solves: u64,
+    pub onboard_solves: u64,
     pub remote_requests: u64,
     pub remote_fresh: u64,
     pub remote_late: u64,
     pub remote_busy: u64,
     pub remote_rejected: u64,
     pub remote_no_reply: u64,
-    pub fallback_local: u64,
+    pub fallback_onboard: u64,
     pub held_previous: u64,
 }
 
@@ -62,8 +63,8 @@ pub struct Decision {
     pub robot: Id,
     /// `seq` of the [`crate::WheelCmd`] this step produced.
     pub cmd_seq: u64,
-    /// Chosen horizon N*.
-    pub horizon: u16,
+    /// Chosen horizon N*; `None` when no solve was planned (before the first estimates).
+    pub horizon: Option<Horizon>,
     pub placement: Placement,
     pub outcome: DecisionOutcome,
     /// Predicted compute time of the chosen option (s); `None` without a model.
@@ -89,9 +90,6 @@ impl Decision {
             c.finite("cost", j)?;
         }
         for (i, p) in self.predictions.iter().enumerate() {
-            if p.horizon == 0 {
-                return Err(c.range("predictions.horizon", format!("[{i}] must be ≥ 1")));
-            }
             c.finite_at("predictions.omega_dr_radps", i, p.omega_dr_radps)?;
             c.finite_at("predictions.omega_dl_radps", i, p.omega_dl_radps)?;
             c.finite_at("predictions.time_s", i, p.time_s)?;

@@ -10,7 +10,7 @@ mod truth;
 mod ugv;
 
 pub use camera::{CameraUav, CameraUgv};
-pub use clock::ClockTick;
+pub use clock::{ClockMode, ClockTick};
 pub use decision::{Decision, DecisionCounters, DecisionOutcome, HorizonPrediction, Placement};
 pub use load::NodeLoad;
 pub use nmpc::{SolveExit, SolveOutcome, SolveReply, SolveRequest, SolveStatus, TARGET_LEN};

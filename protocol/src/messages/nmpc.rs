@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::truth::UGV_STATE_LEN;
+use crate::horizon::Horizon;
 use crate::id::Id;
 use crate::message::MessageKind;
 use crate::validate::{Checker, ValidationError};
@@ -19,8 +20,8 @@ pub struct SolveRequest {
     pub robot: Id,
     /// Simulated time of `state` (ns).
     pub stamp_ns: u64,
-    /// Prediction horizon N (≥ 1).
-    pub horizon: u16,
+    /// Prediction horizon N.
+    pub horizon: Horizon,
     /// Estimated DDR state `[x, y, θ, i_r, ω_r, e_r, i_l, ω_l, e_l]`.
     pub state: [f64; UGV_STATE_LEN],
     /// Target `[x m, y m, θ rad, v m/s, ω rad/s]`.
@@ -34,13 +35,10 @@ pub struct SolveRequest {
 impl SolveRequest {
     pub fn validate(&self) -> Result<(), ValidationError> {
         let c = Checker(MessageKind::SolveRequest);
-        if self.horizon == 0 {
-            return Err(c.range("horizon", "must be ≥ 1".into()));
-        }
         c.finite_all("state", &self.state)?;
         c.finite_all("target", &self.target)?;
         if let Some(w) = &self.warm_start {
-            let want = 2 * usize::from(self.horizon);
+            let want = 2 * self.horizon.steps();
             if w.len() != want {
                 return Err(c.range(
                     "warm_start",

@@ -70,7 +70,7 @@ proptest! {
 
     /// Random text that looks like our JSON.
     #[test]
-    fn json_like_noise_never_panics(s in r#"\{"version":1,"message":\{"[A-Za-z]{0,14}":[\[\]\{\}",:0-9a-z.e+-]{0,80}\}\}"#) {
+    fn json_like_noise_never_panics(s in r#"\{"version":2,"message":\{"[A-Za-z]{0,14}":[\[\]\{\}",:0-9a-z.e+-]{0,80}\}\}"#) {
         decode_everything(s.as_bytes(), JSON_ENCODING)?;
     }
 
@@ -104,10 +104,10 @@ proptest! {
         }
     }
 
-    /// Any version but 1 is refused before the body is looked at.
+    /// Any version but the current one is refused before the body is looked at.
     #[test]
     fn other_versions_are_refused(m in message(), v in any::<u64>()) {
-        prop_assume!(v != 1);
+        prop_assume!(v != u64::from(PROTOCOL_VERSION));
         let mut varint = Vec::new();
         let mut x = v;
         loop {
@@ -331,7 +331,7 @@ fn non_finite_floats_are_typed_errors() {
     // Overflowing literals and NaN spellings are not numbers either.
     for lit in ["1e999", "NaN", "Infinity", "-inf"] {
         let j = format!(
-            r#"{{"version":1,"message":{{"EncoderReading":{{"stamp_ns":1,"robot":"r","angle_r_rad":{lit},"angle_l_rad":0.0}}}}}}"#
+            r#"{{"version":2,"message":{{"EncoderReading":{{"stamp_ns":1,"robot":"r","angle_r_rad":{lit},"angle_l_rad":0.0}}}}}}"#
         );
         assert!(
             matches!(
@@ -364,15 +364,6 @@ fn inconsistent_values_are_out_of_range() {
     let bad: Vec<(Message, &str)> = vec![
         (
             SolveRequest {
-                horizon: 0,
-                warm_start: None,
-                ..req.clone()
-            }
-            .into(),
-            "horizon",
-        ),
-        (
-            SolveRequest {
                 warm_start: Some(vec![0.0; 3]),
                 ..req.clone()
             }
@@ -381,7 +372,7 @@ fn inconsistent_values_are_out_of_range() {
         ),
         (
             SolveRequest {
-                horizon: 3,
+                horizon: Horizon::new(3).unwrap(),
                 ..req.clone()
             }
             .into(),
@@ -470,20 +461,6 @@ fn inconsistent_values_are_out_of_range() {
             .into(),
             "actual_time_s",
         ),
-        (
-            Decision {
-                predictions: vec![HorizonPrediction {
-                    horizon: 0,
-                    omega_dr_radps: 0.0,
-                    omega_dl_radps: 0.0,
-                    time_s: 0.0,
-                    cost: 0.0,
-                }],
-                ..dec
-            }
-            .into(),
-            "predictions.horizon",
-        ),
     ];
     for (m, field) in bad {
         for f in [WireFormat::Postcard, WireFormat::Json] {
@@ -507,27 +484,27 @@ fn inconsistent_values_are_out_of_range() {
 
 #[test]
 fn json_is_strict_about_fields_and_types() {
-    let good = r#"{"version":1,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#;
+    let good = r#"{"version":2,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#;
     assert!(decode(good.as_bytes(), WireFormat::Json).is_ok());
     for bad in [
         // unknown field in the message, in the envelope, a second variant key
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3,"x":0}}}"#,
-        r#"{"version":1,"extra":0,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#,
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3},"TruthUav":{}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3,"x":0}}}"#,
+        r#"{"version":2,"extra":0,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3},"TruthUav":{}}}"#,
         // missing field, wrong type, negative unsigned, duplicate field
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":1,"step":2}}}"#,
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":"1","step":2,"period_ns":3}}}"#,
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":-1,"step":2,"period_ns":3}}}"#,
-        r#"{"version":1,"message":{"ClockTick":{"stamp_ns":1,"stamp_ns":1,"step":2,"period_ns":3}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":1,"step":2}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":"1","step":2,"period_ns":3}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":-1,"step":2,"period_ns":3}}}"#,
+        r#"{"version":2,"message":{"ClockTick":{"stamp_ns":1,"stamp_ns":1,"step":2,"period_ns":3}}}"#,
         // unknown message type, no version, version not a number, not an object
-        r#"{"version":1,"message":{"Teleport":{}}}"#,
+        r#"{"version":2,"message":{"Teleport":{}}}"#,
         r#"{"message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#,
         r#"{"version":"1","message":{"ClockTick":{"stamp_ns":1,"step":2,"period_ns":3}}}"#,
-        r#"[1]"#,
+        r#"[2]"#,
         // array of the wrong length
-        r#"{"version":1,"message":{"TruthUgv":{"stamp_ns":1,"robot":"r","state":[1,2,3]}}}"#,
+        r#"{"version":2,"message":{"TruthUgv":{"stamp_ns":1,"robot":"r","state":[1,2,3]}}}"#,
         // an id that is not a key chunk
-        r#"{"version":1,"message":{"TruthUgv":{"stamp_ns":1,"robot":"a/b","state":[0,0,0,0,0,0,0,0,0]}}}"#,
+        r#"{"version":2,"message":{"TruthUgv":{"stamp_ns":1,"robot":"a/b","state":[0,0,0,0,0,0,0,0,0]}}}"#,
     ] {
         assert!(
             matches!(
@@ -564,4 +541,51 @@ fn postcard_refuses_bad_ids_bools_and_tags() {
         decode(&tag, WireFormat::Postcard),
         Err(DecodeError::Malformed(_))
     ));
+}
+
+/// A horizon of 0 cannot be built, and a payload carrying one is refused at decode, in both
+/// formats, for the request and for a decision's predictions.
+#[test]
+fn horizon_zero_is_refused_at_decode() {
+    assert_eq!(Horizon::new(0), None);
+    assert!(Horizon::try_from(0usize).is_err());
+    assert!(Horizon::try_from(70_000usize).is_err());
+    let s = crate::golden::samples();
+    for idx in [6, 9] {
+        // The postcard byte that holds N: the one that differs between N = 1 and N = 2.
+        let with = |n: u16| {
+            let mut m = s[idx].clone();
+            match &mut m {
+                Message::SolveRequest(r) => {
+                    r.horizon = Horizon::new(n).unwrap();
+                    r.warm_start = None;
+                }
+                Message::Decision(d) => d.predictions[0].horizon = Horizon::new(n).unwrap(),
+                _ => unreachable!(),
+            }
+            m
+        };
+        let (one, two) = (
+            encode(&with(1), WireFormat::Postcard),
+            encode(&with(2), WireFormat::Postcard),
+        );
+        let diff: Vec<usize> = (0..one.len()).filter(|&i| one[i] != two[i]).collect();
+        assert_eq!(diff.len(), 1, "one byte holds N");
+        let mut zero = one.clone();
+        zero[diff[0]] = 0;
+        // Postcard's error drops serde's message; JSON keeps it.
+        assert!(matches!(
+            decode(&zero, WireFormat::Postcard),
+            Err(DecodeError::Malformed(_))
+        ));
+        let json = String::from_utf8(encode(&with(1), WireFormat::Json)).unwrap();
+        let json = json.replacen("\"horizon\":1,", "\"horizon\":0,", 1);
+        assert!(
+            matches!(
+                decode(json.as_bytes(), WireFormat::Json),
+                Err(DecodeError::Malformed(ref e)) if e.contains("horizon")
+            ),
+            "{json}"
+        );
+    }
 }

@@ -29,12 +29,12 @@ fn check<T: Payload + Clone + PartialEq + std::fmt::Debug>(m: T) -> Result<(), T
             Ok(m.clone())
         );
     }
-    // Envelope shape: postcard starts with version 1 then the variant index; JSON names the
+    // Envelope shape: postcard starts with the version then the variant index; JSON names the
     // type as the message's only key.
     let tag = MessageKind::ALL.iter().position(|k| *k == T::KIND).unwrap();
-    prop_assert_eq!(&reference[..2], &[1u8, tag as u8][..]);
+    prop_assert_eq!(&reference[..2], &[PROTOCOL_VERSION as u8, tag as u8][..]);
     let json: serde_json::Value = serde_json::from_slice(&encode(&msg, WireFormat::Json)).unwrap();
-    prop_assert_eq!(&json["version"], &serde_json::json!(1));
+    prop_assert_eq!(&json["version"], &serde_json::json!(PROTOCOL_VERSION));
     let inner = json["message"].as_object().unwrap();
     prop_assert_eq!(inner.len(), 1);
     prop_assert!(inner.contains_key(T::KIND.as_str()));

@@ -109,7 +109,7 @@ pub fn solve_request() -> impl Strategy<Value = SolveRequest> {
                 any::<u64>(),
                 id(),
                 any::<u64>(),
-                Just(n),
+                Just(Horizon::new(n).unwrap()),
                 arr::<9>(),
                 arr::<5>(),
                 if warm {
@@ -205,7 +205,7 @@ pub fn node_load() -> impl Strategy<Value = NodeLoad> {
 
 pub fn prediction() -> impl Strategy<Value = HorizonPrediction> {
     (1u16..=u16::MAX, arr::<4>()).prop_map(|(horizon, a)| HorizonPrediction {
-        horizon,
+        horizon: Horizon::new(horizon).unwrap(),
         omega_dr_radps: a[0],
         omega_dl_radps: a[1],
         time_s: a[2],
@@ -215,25 +215,25 @@ pub fn prediction() -> impl Strategy<Value = HorizonPrediction> {
 
 pub fn decision() -> impl Strategy<Value = Decision> {
     let placement = prop_oneof![
-        Just(Placement::Local),
+        Just(Placement::Onboard),
         id().prop_map(|node| Placement::Remote { node }),
     ];
     let outcome = prop_oneof![
         Just(DecisionOutcome::Fresh),
-        Just(DecisionOutcome::FallbackLocal),
+        Just(DecisionOutcome::FallbackOnboard),
         Just(DecisionOutcome::HeldPrevious),
         Just(DecisionOutcome::Stopped),
     ];
     let counters = any::<[u64; 10]>().prop_map(|c| DecisionCounters {
         steps: c[0],
-        local_solves: c[1],
+        onboard_solves: c[1],
         remote_requests: c[2],
         remote_fresh: c[3],
         remote_late: c[4],
         remote_busy: c[5],
         remote_rejected: c[6],
         remote_no_reply: c[7],
-        fallback_local: c[8],
+        fallback_onboard: c[8],
         held_previous: c[9],
     });
     (
@@ -241,7 +241,7 @@ pub fn decision() -> impl Strategy<Value = Decision> {
             any::<u64>(),
             id(),
             any::<u64>(),
-            any::<u16>(),
+            any::<u16>().prop_map(Horizon::new),
             placement,
             outcome,
         ),

@@ -10,61 +10,22 @@
 //! realtime_factor = 1.0        # realtime: simulated seconds per wall second
 //!
 //! [world]                      # crate::config::WorldConfig (world_id, seed, scenario, ...)
-//! world_id = "w0"
+//! world_id = "default"
 //! scenario = "thesis"          # built-in name or TOML file path
 //! ```
 //! `[world]` is a table rather than flattened fields because serde cannot combine
 //! `flatten` with `deny_unknown_fields`.
 
-use std::fmt;
-use std::path::Path;
-use std::str::FromStr;
 use std::time::Duration;
 
+use atoc_control::check::{non_negative, positive};
+use atoc_control::time::s_to_ns;
+use atoc_protocol::ClockMode;
 use serde::{Deserialize, Serialize};
 
 use super::error::ServiceError;
 use crate::config::WorldConfig;
 use crate::scenario::Scenario;
-
-/// Who drives simulated time.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ClockMode {
-    /// As fast as the machine allows; each period waits for every robot's command.
-    #[default]
-    Lockstep,
-    /// Paced by the wall clock (× `realtime_factor`); nobody waits for anybody.
-    Realtime,
-}
-
-impl ClockMode {
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            ClockMode::Lockstep => "lockstep",
-            ClockMode::Realtime => "realtime",
-        }
-    }
-}
-
-impl fmt::Display for ClockMode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for ClockMode {
-    type Err = ServiceError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "lockstep" => Ok(ClockMode::Lockstep),
-            "realtime" => Ok(ClockMode::Realtime),
-            _ => Err(ServiceError::invalid(format!(
-                "clock must be \"lockstep\" or \"realtime\", got {s:?}"
-            ))),
-        }
-    }
-}
 
 fn default_truth_rate() -> u32 {
     100
@@ -86,9 +47,10 @@ fn one() -> f64 {
 /// Longest run accepted \[s\] (a year: far from the u64 nanosecond limit of 584 years).
 pub const MAX_DURATION_S: f64 = 365.0 * 86_400.0;
 
+/// The `world-sim` service's configuration (example: `deploy/config/world-sim.toml`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ServiceConfig {
+pub struct WorldSimConfig {
     #[serde(default)]
     pub world: WorldConfig,
     #[serde(default)]
@@ -115,7 +77,7 @@ pub struct ServiceConfig {
     pub realtime_factor: f64,
 }
 
-impl Default for ServiceConfig {
+impl Default for WorldSimConfig {
     fn default() -> Self {
         Self {
             world: WorldConfig::default(),
@@ -139,35 +101,22 @@ pub struct Timing {
     pub startup_wait: Duration,
 }
 
-fn seconds_to_ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
-}
-
-impl ServiceConfig {
+impl WorldSimConfig {
     pub fn from_toml_str(text: &str) -> Result<Self, ServiceError> {
-        toml::from_str(text).map_err(|e| ServiceError::ConfigParse(e.to_string()))
+        atoc_bus::parse_toml(text).map_err(ServiceError::ConfigParse)
     }
 
     /// Checks everything but the scenario and returns the times in nanoseconds.
     pub fn timing(&self) -> Result<Timing, ServiceError> {
         self.world.validate()?;
         let fine = self.world.fine_step_ns;
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(v)
-            } else {
-                Err(ServiceError::invalid(format!(
-                    "{name} must be positive and finite, got {v}"
-                )))
-            }
-        };
         let ts = positive("control_period_s", self.control_period_s)?;
         if ts > 10.0 {
             return Err(ServiceError::invalid(format!(
                 "control_period_s must be at most 10 s, got {ts}"
             )));
         }
-        let period_ns = seconds_to_ns(ts);
+        let period_ns = s_to_ns(ts);
         if period_ns == 0 || !period_ns.is_multiple_of(fine) {
             return Err(ServiceError::invalid(format!(
                 "control_period_s {ts} s = {period_ns} ns is not a multiple of fine_step_ns {fine}"
@@ -186,12 +135,7 @@ impl ServiceConfig {
             )));
         }
         let timeout = positive("lockstep_timeout_s", self.lockstep_timeout_s)?;
-        let wait = self.startup_wait_s;
-        if !(wait.is_finite() && wait >= 0.0) {
-            return Err(ServiceError::invalid(format!(
-                "startup_wait_s must be finite and ≥ 0, got {wait}"
-            )));
-        }
+        let wait = non_negative("startup_wait_s", self.startup_wait_s)?;
         positive("realtime_factor", self.realtime_factor)?;
         if let Some(d) = self.duration_s {
             positive("duration_s", d)?;
@@ -223,29 +167,6 @@ impl ServiceConfig {
                 "the run must last a positive finite time of at most {MAX_DURATION_S} s, got {d}"
             )));
         }
-        Ok(seconds_to_ns(d))
+        Ok(s_to_ns(d))
     }
-}
-
-/// A scenario by built-in name (see [`crate::builtin`]), else by TOML file path (relative
-/// paths from the working directory; the binary resolves them against the config's folder).
-pub fn load_scenario(spec: &str) -> Result<Scenario, ServiceError> {
-    if crate::builtin::toml(spec).is_some() {
-        return Ok(Scenario::builtin(spec)?);
-    }
-    let path = Path::new(spec);
-    if !path.is_file() {
-        return Err(ServiceError::ScenarioSource {
-            spec: spec.to_string(),
-            reason: format!(
-                "neither a built-in scenario ({}) nor a file",
-                crate::builtin::names().join(", ")
-            ),
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| ServiceError::ScenarioSource {
-        spec: spec.to_string(),
-        reason: e.to_string(),
-    })?;
-    Ok(Scenario::from_toml_str(&text)?)
 }

@@ -1,21 +1,22 @@
 //! Typed errors of the world-sim service.
 
-use atoc_bus::BusError;
+use atoc_bus::{BusError, ConfigFileError};
+use atoc_control::check::InvalidValue;
 use thiserror::Error;
 
 use crate::error::{ScenarioError, WorldError};
 
 /// Why the service could not start or had to stop. Bad commands are not errors: they are
-/// counted in [`crate::service::WorldReport::rejected_commands`] and the run goes on.
+/// counted in [`WorldReport::rejected_commands`](super::report::WorldReport::rejected_commands)
+/// and the run goes on.
 #[derive(Debug, Error)]
 pub enum ServiceError {
+    #[error(transparent)]
+    ConfigFile(#[from] ConfigFileError),
     #[error("world-sim config TOML: {0}")]
     ConfigParse(String),
     #[error("invalid world-sim config: {0}")]
     InvalidConfig(String),
-    /// A scenario that is neither a built-in name nor a readable file.
-    #[error("scenario {spec:?}: {reason}")]
-    ScenarioSource { spec: String, reason: String },
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
@@ -26,6 +27,12 @@ pub enum ServiceError {
     /// run a world nobody listens to.
     #[error("the bus is for world {bus:?} but the config's world_id is {config:?}")]
     WorldMismatch { bus: String, config: String },
+}
+
+impl From<InvalidValue> for ServiceError {
+    fn from(e: InvalidValue) -> Self {
+        Self::InvalidConfig(e.to_string())
+    }
 }
 
 impl ServiceError {

@@ -1,7 +1,7 @@
 //! The world-sim Zenoh service: the pure [`crate::World`] driven period by period, truth and
 //! encoders published, wheel commands applied at the time they really take effect.
 //!
-//! # One control period k (t_k = k·Ts, `notes/runtime.md`)
+//! # One control period k (t_k = k·Ts)
 //! 1. Advance the world from t_{k-1} to t_k in truth-rate steps, publishing `truth/uav` and
 //!    `truth/ugv/<robot>` at every truth time strictly inside the period. Before each step the
 //!    commands that arrived are checked ([`commands`]) and queued at `stamp_ns + delay_ns`;
@@ -20,8 +20,9 @@
 //! deadline is missed (a command arriving after its timeout lands at a wall-dependent time).
 //!
 //! Before tick 0 the service declares `alive/world-sim/<world>`, subscribes to `ugv/*/cmd`,
-//! and waits up to `startup_wait_s` for the agents and a compute node ([`peers`]).
+//! and waits up to `startup_wait_s` for the agents and a compute node (module `peers`).
 
+mod args;
 pub mod commands;
 pub mod config;
 pub mod error;
@@ -29,24 +30,11 @@ mod peers;
 mod publish;
 pub mod report;
 mod run;
+mod shutdown;
 
+pub use args::WorldSimOverrides;
 pub use commands::{CommandGate, Rejection};
-pub use config::{ClockMode, MAX_DURATION_S, ServiceConfig, Timing, load_scenario};
+pub use config::{MAX_DURATION_S, Timing, WorldSimConfig};
 pub use error::ServiceError;
 pub use report::WorldReport;
 pub use run::{run, run_with_scenario};
-
-use tokio::sync::watch;
-
-/// Resolves once `true` is sent on the shutdown channel; never if the sender is dropped
-/// without sending it.
-pub(crate) async fn shutdown_requested(rx: &mut watch::Receiver<bool>) {
-    loop {
-        if *rx.borrow_and_update() {
-            return;
-        }
-        if rx.changed().await.is_err() {
-            std::future::pending::<()>().await;
-        }
-    }
-}

@@ -12,7 +12,7 @@ use tokio::sync::watch;
 use zenoh::sample::SampleKind;
 
 use super::error::ServiceError;
-use super::shutdown_requested;
+use super::shutdown::shutdown_requested;
 
 /// Who was seen alive when the wait ended.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

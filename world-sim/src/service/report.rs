@@ -2,9 +2,8 @@
 
 use std::collections::BTreeMap;
 
+use atoc_protocol::ClockMode;
 use serde::{Deserialize, Serialize};
-
-use super::config::ClockMode;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorldReport {

@@ -4,25 +4,25 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use atoc_bus::Bus;
-use atoc_protocol::{ClockTick, Id, Role};
+use atoc_protocol::{ClockMode, ClockTick, Id, Role};
 use tokio::sync::{mpsc, watch};
 use tokio::time::Instant;
 
 use super::commands::{self, CommandGate, Incoming};
-use super::config::{ClockMode, ServiceConfig, Timing, load_scenario};
+use super::config::{Timing, WorldSimConfig};
 use super::error::ServiceError;
 use super::peers;
 use super::publish::Publishers;
 use super::report::WorldReport;
-use super::shutdown_requested;
-use crate::scenario::Scenario;
+use super::shutdown::shutdown_requested;
+use crate::scenario::{Scenario, load_scenario};
 use crate::world::World;
 
 /// Run the world named by `cfg.world.scenario` (built-in name or TOML file) until its end or
 /// `true` on `shutdown`.
 pub async fn run(
     bus: Bus,
-    cfg: ServiceConfig,
+    cfg: WorldSimConfig,
     shutdown: watch::Receiver<bool>,
 ) -> Result<WorldReport, ServiceError> {
     let scenario = load_scenario(&cfg.world.scenario)?;
@@ -32,7 +32,7 @@ pub async fn run(
 /// [`run`] with an already loaded scenario (`cfg.world.scenario` is then ignored).
 pub async fn run_with_scenario(
     bus: Bus,
-    cfg: ServiceConfig,
+    cfg: WorldSimConfig,
     scenario: Scenario,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<WorldReport, ServiceError> {

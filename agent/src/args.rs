@@ -1,0 +1,45 @@
+//! The `agent` command line beyond [`ServiceArgs`], and the config it resolves to.
+
+use atoc_bus::ServiceArgs;
+use clap::Args;
+
+use crate::config::{AgentConfig, PlacementMode};
+use crate::error::AgentError;
+
+/// Flags that override fields of the config file.
+#[derive(Debug, Clone, Default, PartialEq, Args)]
+pub struct AgentOverrides {
+    /// Robot id (overrides robot).
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// onboard | remote | remote_with_fallback (overrides policy.placement).
+    #[arg(long)]
+    pub placement: Option<PlacementMode>,
+    /// Horizon N (overrides policy.horizon).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+}
+
+impl AgentOverrides {
+    pub fn apply(&self, cfg: &mut AgentConfig) {
+        if let Some(r) = &self.robot {
+            cfg.robot = r.clone();
+        }
+        if let Some(p) = self.placement {
+            cfg.policy.placement = p;
+        }
+        if let Some(n) = self.horizon {
+            cfg.policy.horizon = n;
+        }
+    }
+}
+
+impl AgentConfig {
+    /// What the binary runs: `--config` (defaults without it), then `overrides`; checked.
+    pub fn resolve(args: &ServiceArgs, overrides: &AgentOverrides) -> Result<Self, AgentError> {
+        let mut cfg: Self = args.load_config()?;
+        overrides.apply(&mut cfg);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}

@@ -1,0 +1,455 @@
+//! [`AgentCore`]: the per-period decision logic, with no I/O (the service does the zenoh part).
+//!
+//! One period, at tick t_k:
+//! 1. [`AgentCore::prepare`]: feed the observer the encoders up to t_k, build ξ̃ and ξ̃_t, ask
+//!    the [`Policy`] for N and the placement, estimate the delay d̂ of that placement and
+//!    predict ξ̂(t_k + d̂), ξ̂_t(t_k + d̂) (see [`crate::delay`]); the warm start is the last
+//!    sequence shifted to t_k.
+//! 2. The service sends [`AgentCore::solve_request`] to a node if the plan is remote, and
+//!    hands back what happened as a [`RemoteAttempt`].
+//! 3. [`AgentCore::complete`]: use the remote solution if it came in time; else, with
+//!    `remote_with_fallback`, solve onboard from the state predicted at
+//!    `t_k + (time lost) + d̂_onboard`. A solution whose compute time d reaches T_s would
+//!    apply after the next tick: it is not applied (a missed deadline) but becomes the held
+//!    sequence. When nothing fresh is applied the next element of the held sequence is
+//!    (`HeldPrevious`, delay 0: it is already onboard), or zero when there is none
+//!    (`Stopped`, as before the first camera estimates).
+//!
+//! Every period produces exactly one [`WheelCmd`] (stamp t_k, delay d) and one [`Decision`]
+//! (`horizon` `None` and placement `Onboard` when no solve was planned, before the first
+//! estimates).
+
+mod emitted;
+mod inputs;
+mod plan;
+mod reply;
+mod solution;
+mod tally;
+
+pub use plan::{Plan, Prepared};
+pub use solution::Sequence;
+
+use atoc_control::time::s_to_ns;
+use atoc_control::{DdrModel, DdrState};
+use atoc_nmpc::{Clock, NmpcSolver, NoClock, TargetState, WarmStart};
+use atoc_protocol::{
+    CameraUav, CameraUgv, ClockTick, Decision, DecisionCounters, EncoderReading, Horizon, Id,
+    Placement, SolveRequest, WheelCmd,
+};
+
+use crate::config::{AgentConfig, PlacementMode};
+use crate::delay::{DelayEstimator, TimingModel, compensate};
+use crate::error::{AgentError, ConfigError, InputError};
+use crate::estimate::{Estimator, TargetEstimate};
+use crate::policy::{Features, Policy, PolicyContext};
+use crate::remote::RemoteAttempt;
+use crate::report::AgentReport;
+use emitted::{DecisionMeta, Emitted};
+use inputs::Inputs;
+use reply::{RemoteJudge, RemoteResult};
+use solution::FreshSolution;
+use tally::Tally;
+
+/// What one period publishes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutput {
+    pub cmd: WheelCmd,
+    pub decision: Decision,
+}
+
+/// The agent's state and decision logic; see the module docs.
+pub struct AgentCore {
+    cfg: AgentConfig,
+    inputs: Inputs,
+    ts_ns: u64,
+    max_horizon: Horizon,
+    model: DdrModel,
+    solver: NmpcSolver,
+    delays: DelayEstimator,
+    timing: TimingModel,
+    policy: Box<dyn Policy>,
+    sequence: Option<Sequence>,
+    seq: u64,
+    next_request_id: u64,
+    last_tick_ns: Option<u64>,
+    tally: Tally,
+}
+
+impl AgentCore {
+    pub fn new(cfg: AgentConfig, policy: Box<dyn Policy>) -> Result<Self, AgentError> {
+        cfg.validate()?;
+        let robot = cfg.robot_id()?;
+        let camera = cfg.camera_id()?;
+        let max_horizon = Horizon::try_from(cfg.nmpc.max_horizon.min(usize::from(u16::MAX)))
+            .map_err(|e| ConfigError::Invalid {
+                field: "nmpc.max_horizon",
+                reason: e.to_string(),
+            })?;
+        let model = DdrModel::new(cfg.ddr).map_err(AgentError::Model)?;
+        let solver = NmpcSolver::new(model.clone(), cfg.nmpc).map_err(AgentError::Nmpc)?;
+        let est = Estimator::new(&cfg.ddr, &cfg.observer).map_err(AgentError::Observer)?;
+        let mut tally = Tally::default();
+        tally.report.robot = robot.to_string();
+        Ok(Self {
+            ts_ns: s_to_ns(cfg.ts_s),
+            delays: DelayEstimator::new(&cfg),
+            timing: TimingModel::new(&cfg),
+            cfg,
+            inputs: Inputs::new(robot, camera, est),
+            max_horizon,
+            model,
+            solver,
+            policy,
+            sequence: None,
+            seq: 0,
+            next_request_id: 1,
+            last_tick_ns: None,
+            tally,
+        })
+    }
+
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+
+    pub fn robot(&self) -> &Id {
+        &self.inputs.robot
+    }
+
+    pub fn estimator(&self) -> &Estimator {
+        &self.inputs.est
+    }
+
+    pub fn model(&self) -> &DdrModel {
+        &self.model
+    }
+
+    pub fn delays(&self) -> &DelayEstimator {
+        &self.delays
+    }
+
+    /// The last optimal sequence (held when a fresh one misses its deadline).
+    pub fn sequence(&self) -> Option<&Sequence> {
+        self.sequence.as_ref()
+    }
+
+    pub fn counters(&self) -> &DecisionCounters {
+        &self.tally.counters
+    }
+
+    // ---- inputs -------------------------------------------------------------------------
+
+    /// An encoder reading of this robot (queued for the tick it belongs to).
+    pub fn on_encoders(&mut self, r: &EncoderReading) -> Result<(), InputError> {
+        self.inputs.encoders(r, &mut self.tally.report)
+    }
+
+    /// A camera pose; ignored (`Ok(false)`) when it is another camera's.
+    pub fn on_camera_ugv(&mut self, m: &CameraUgv) -> Result<bool, InputError> {
+        self.inputs.camera_ugv(m, &mut self.tally.report)
+    }
+
+    /// A camera target estimate; ignored (`Ok(false)`) when it is another camera's.
+    pub fn on_camera_uav(&mut self, m: &CameraUav) -> Result<bool, InputError> {
+        self.inputs.camera_uav(m, &mut self.tally.report)
+    }
+
+    /// Both camera estimates are stamped at or after `t_ns` (lockstep: the period may start).
+    pub fn camera_ready(&self, t_ns: u64) -> bool {
+        self.inputs.camera_ready(t_ns)
+    }
+
+    /// Bookkeeping the service does: a realtime tick skipped, a lockstep camera wait that
+    /// ran out, a publish refused, a tick refused.
+    pub fn note_skipped_tick(&mut self) {
+        self.tally.report.skipped_ticks += 1;
+    }
+    pub fn note_camera_wait_timeout(&mut self) {
+        self.tally.report.stale_inputs.camera_wait_timeouts += 1;
+    }
+    pub fn note_publish_error(&mut self) {
+        self.tally.report.publish_errors += 1;
+    }
+    pub fn note_bad_reply_message(&mut self) {
+        self.tally.report.bad_inputs.replies += 1;
+    }
+
+    // ---- one period ---------------------------------------------------------------------
+
+    /// Step 1 (module docs). A tick not after the previous one is refused.
+    pub fn prepare(&mut self, tick: &ClockTick, live_nodes: usize) -> Result<Prepared, InputError> {
+        let t_k = tick.stamp_ns;
+        if let Some(last) = self.last_tick_ns
+            && t_k <= last
+        {
+            self.tally.report.bad_inputs.ticks += 1;
+            return Err(InputError::OutOfOrder {
+                what: "clock tick",
+                stamp_ns: t_k,
+                last_ns: last,
+            });
+        }
+        self.last_tick_ns = Some(t_k);
+        let Some((state, target)) = self.inputs.at_tick(t_k, &mut self.tally.report) else {
+            return Ok(Prepared {
+                step: tick.step,
+                stamp_ns: t_k,
+                plan: None,
+            });
+        };
+        let ctx = PolicyContext {
+            step: tick.step,
+            stamp_ns: t_k,
+            agent: &state,
+            target: &target.target,
+            features: Features::new(&state, &target.target),
+            live_nodes,
+            delays: &self.delays,
+            ts_s: self.cfg.ts_s,
+        };
+        let choice = self.policy.decide(&ctx);
+        let horizon = choice.horizon.min(self.max_horizon);
+        if horizon != choice.horizon {
+            tracing::warn!(
+                asked = %choice.horizon,
+                used = %horizon,
+                "policy horizon out of range"
+            );
+        }
+        let d_hat = if choice.placement.is_remote() && live_nodes > 0 {
+            self.delays.expected_remote_s(horizon)
+        } else {
+            self.delays.expected_onboard_s(horizon)
+        };
+        let (predicted_state, predicted_target) = self.predict(&state, &target, t_k, d_hat);
+        let warm_start = self
+            .sequence
+            .as_ref()
+            .and_then(|s| s.warm_start(t_k, self.ts_ns, horizon));
+        let request_id = self.next_request_id;
+        self.next_request_id += 1;
+        Ok(Prepared {
+            step: tick.step,
+            stamp_ns: t_k,
+            plan: Some(Plan {
+                horizon,
+                placement: choice.placement,
+                expected_delay_s: d_hat,
+                policy_time_s: choice.predicted_time_s,
+                predictions: choice.predictions,
+                state,
+                target,
+                predicted_state,
+                predicted_target,
+                warm_start,
+                request_id,
+            }),
+        })
+    }
+
+    /// ξ̂ and ξ̂_t at `t_k + d` (module docs of [`crate::delay`]).
+    fn predict(
+        &self,
+        state: &DdrState,
+        target: &TargetEstimate,
+        t_k: u64,
+        d_s: f64,
+    ) -> (DdrState, TargetState) {
+        let schedule = self.inputs.est.schedule();
+        compensate(&self.model, schedule, state, target, t_k, d_s)
+    }
+
+    /// The request for a remote plan (`None` when the plan is onboard or there is none).
+    pub fn solve_request(&self, p: &Prepared) -> Option<SolveRequest> {
+        let plan = p.plan.as_ref()?;
+        if !plan.placement.is_remote() {
+            return None;
+        }
+        Some(SolveRequest {
+            request_id: plan.request_id,
+            robot: self.inputs.robot.clone(),
+            stamp_ns: p.stamp_ns + s_to_ns(plan.expected_delay_s),
+            horizon: plan.horizon,
+            state: plan.predicted_state.into(),
+            target: plan.predicted_target.to_array(),
+            warm_start: plan.warm_start.clone(),
+            deadline_ns: s_to_ns(self.cfg.remote_deadline_s),
+        })
+    }
+
+    /// Step 3 (module docs): decide what to apply. `clock` times the onboard solve.
+    pub fn complete(
+        &mut self,
+        p: Prepared,
+        attempt: RemoteAttempt,
+        clock: &dyn Clock,
+    ) -> StepOutput {
+        self.tally.counters.steps += 1;
+        let t_k = p.stamp_ns;
+        let Some(plan) = p.plan else {
+            self.tally.report.stopped_no_estimate += 1;
+            return self.emit(t_k, Emitted::stopped("no camera estimate yet"), None);
+        };
+        let n = plan.horizon;
+        let remote = if plan.placement.is_remote() {
+            let judge = RemoteJudge {
+                timing: self.timing,
+                deadline_s: self.cfg.remote_deadline_s,
+                tally: &mut self.tally,
+                delays: &mut self.delays,
+            };
+            judge.judge(&plan, attempt)
+        } else {
+            RemoteResult::default()
+        };
+        let RemoteResult {
+            reason,
+            lost_s,
+            node,
+            mut solution,
+        } = remote;
+        let warm = plan.warm_start.as_deref();
+        let mut fallback = false;
+        match plan.placement {
+            PlacementMode::Onboard => {
+                let (x, tg) = (&plan.predicted_state, &plan.predicted_target);
+                solution = self.solve_onboard(x, tg, n, warm, 0.0, clock);
+            }
+            PlacementMode::RemoteWithFallback if solution.is_none() => {
+                fallback = true;
+                self.tally.counters.fallback_onboard += 1;
+                let d = lost_s + self.delays.expected_onboard_s(n);
+                let d = d.min(self.cfg.ts_s * (1.0 - 1e-9));
+                let (x, tg) = self.predict(&plan.state, &plan.target, t_k, d);
+                solution = self.solve_onboard(&x, &tg, n, warm, lost_s, clock);
+            }
+            _ => {}
+        }
+        if let Some(r) = reason {
+            self.tally.report.fallbacks.add(r);
+        }
+        let meta = DecisionMeta {
+            horizon: n,
+            placement: node.map_or(Placement::Onboard, |node| Placement::Remote { node }),
+            predicted_time_s: plan.policy_time_s.or(Some(plan.expected_delay_s)),
+            predictions: plan.predictions,
+        };
+        let why = reason.map(|r| format!("remote {r}"));
+        let emitted = match solution {
+            Some(s) if s.total_s < self.cfg.ts_s => {
+                if s.placement != Placement::Onboard {
+                    self.tally.counters.remote_fresh += 1;
+                }
+                let delay_ns = s_to_ns(s.total_s).min(self.ts_ns.saturating_sub(1));
+                let e = Emitted::fresh(&s, fallback, delay_ns, why);
+                self.sequence = Some(Sequence {
+                    inputs: s.inputs,
+                    origin_ns: t_k,
+                });
+                e
+            }
+            Some(s) => {
+                self.tally.report.missed_deadlines += 1;
+                let late = Some("solution late (after the next tick)");
+                let held = self.hold(t_k, s.total_s, late, why);
+                // The late solution is still the newest plan: hold it from now on.
+                self.sequence = Some(Sequence {
+                    inputs: s.inputs,
+                    origin_ns: t_k,
+                });
+                held
+            }
+            None => {
+                let what = match plan.placement {
+                    PlacementMode::Remote => None,
+                    _ => Some("no onboard solution"),
+                };
+                self.hold(t_k, lost_s, what, why)
+            }
+        };
+        self.emit(t_k, emitted, Some(meta))
+    }
+
+    fn solve_onboard(
+        &mut self,
+        state: &DdrState,
+        target: &TargetState,
+        n: Horizon,
+        warm: Option<&[f64]>,
+        lost_s: f64,
+        clock: &dyn Clock,
+    ) -> Option<FreshSolution> {
+        let warm = match warm {
+            Some(w) => WarmStart::Sequence(w),
+            None => WarmStart::Cold,
+        };
+        // The solver's time budget (if any) runs on the given clock; otherwise it reads none,
+        // so the two readings below are the only ones.
+        let budget_clock: &dyn Clock = if self.cfg.nmpc.max_time_s.is_some() {
+            clock
+        } else {
+            &NoClock
+        };
+        let t0 = clock.now_s();
+        let result = self
+            .solver
+            .solve(state, target, n.steps(), warm, budget_clock);
+        let measured_s = clock.now_s() - t0;
+        self.tally.counters.onboard_solves += 1;
+        match result {
+            Ok(sol) => {
+                let t = self.timing.onboard_s(measured_s, n, sol.status.iterations);
+                self.tally.onboard_times.push(n, t);
+                self.delays.record_onboard(n, t);
+                Some(FreshSolution {
+                    inputs: sol.inputs,
+                    cost: sol.status.cost,
+                    total_s: lost_s + t,
+                    placement: Placement::Onboard,
+                })
+            }
+            Err(e) => {
+                self.tally.report.solver_errors += 1;
+                tracing::warn!(error = %e, "onboard solve failed");
+                None
+            }
+        }
+    }
+
+    /// The next element of the held sequence, or zero.
+    fn hold(
+        &mut self,
+        t_k: u64,
+        actual_time_s: f64,
+        what: Option<&str>,
+        remote: Option<String>,
+    ) -> Emitted {
+        let element = self
+            .sequence
+            .as_ref()
+            .and_then(|s| s.element(t_k, self.ts_ns));
+        if element.is_some() {
+            self.tally.counters.held_previous += 1;
+        } else {
+            self.tally.report.stopped_no_sequence += 1;
+        }
+        Emitted::held(element, actual_time_s, emitted::join_reasons(remote, what))
+    }
+
+    fn emit(&mut self, t_k: u64, e: Emitted, meta: Option<DecisionMeta>) -> StepOutput {
+        self.tally.report.outcomes.add(e.outcome);
+        let seq = self.seq;
+        self.seq += 1;
+        self.inputs.est.record_command(t_k + e.delay_ns, e.omega_d);
+        let cmd = e.command(&self.inputs.robot, seq, t_k);
+        let decision = e.decision(&cmd, meta, self.tally.counters.clone());
+        StepOutput { cmd, decision }
+    }
+
+    /// The report so far (the service adds the bus counters).
+    pub fn report(&self) -> AgentReport {
+        let mut r = self.tally.report();
+        r.allocator = self.policy.allocator_report();
+        r
+    }
+}

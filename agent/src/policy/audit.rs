@@ -1,0 +1,177 @@
+//! The oracle that audits the GP allocator: every candidate horizon solved for real.
+//!
+//! Each period it solves every candidate onboard, from ξ̃(t_k) and ξ̃_t as the GPs see them,
+//! each horizon warm-started from its own previous solution, so it knows the actual
+//! `(u_i, T_i)` and the choice the cost 7.2.1 would make on them. It scores the allocator's
+//! choice against that one with the actual values: the regret
+//! `Σ_k (J_k(chosen) − J_k(oracle)) / Σ_k J_k(oracle)`, and the prediction errors. Its solves
+//! are not timed into the run: they are extra work done for the report only.
+
+use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
+use atoc_bus::MonotonicClock;
+use atoc_control::DdrModel;
+use atoc_nmpc::{Clock, NmpcSolver, WarmStart, shift_warm_start};
+use atoc_protocol::Horizon;
+
+use super::choice::PolicyContext;
+use super::report::{AuditReport, PredictionError};
+use crate::config::AgentConfig;
+use crate::delay::TimingModel;
+use crate::error::ConfigError;
+
+#[derive(Debug, Clone, Default)]
+struct ErrorSums {
+    n: u64,
+    dr2: f64,
+    dl2: f64,
+    t2: f64,
+    t: f64,
+}
+
+/// Solves every candidate for real (module docs).
+pub(super) struct Oracle {
+    solver: NmpcSolver,
+    /// Previous solution per candidate (warm starts).
+    prev: Vec<Option<Vec<f64>>>,
+    warm: Vec<f64>,
+    timing: TimingModel,
+    clock: MonotonicClock,
+    actual: Vec<Candidate>,
+    costs: Vec<f64>,
+    /// Per candidate of the last scored step: whether its actual time reached `T_ext`.
+    pub(super) external: Vec<bool>,
+    errors: Vec<ErrorSums>,
+    report: AuditReport,
+}
+
+impl Oracle {
+    pub(super) fn new(
+        cfg: &AgentConfig,
+        horizons: usize,
+        apply: bool,
+    ) -> Result<Self, ConfigError> {
+        let model = DdrModel::new(cfg.ddr).map_err(|e| ConfigError::Invalid {
+            field: "ddr",
+            reason: e.to_string(),
+        })?;
+        let solver = NmpcSolver::new(model, cfg.nmpc).map_err(ConfigError::Nmpc)?;
+        Ok(Self {
+            solver,
+            prev: vec![None; horizons],
+            warm: Vec::with_capacity(2 * cfg.nmpc.max_horizon),
+            timing: TimingModel::new(cfg),
+            clock: MonotonicClock::new(),
+            actual: Vec::with_capacity(horizons),
+            costs: vec![0.0; horizons],
+            external: vec![false; horizons],
+            errors: vec![ErrorSums::default(); horizons],
+            report: AuditReport {
+                applied_oracle: apply,
+                ..AuditReport::default()
+            },
+        })
+    }
+
+    /// Solves every candidate; `false` when one failed (the step is not scored).
+    pub(super) fn solve_all(&mut self, ctx: &PolicyContext<'_>, horizons: &[Horizon]) -> bool {
+        self.actual.clear();
+        for (i, &h) in horizons.iter().enumerate() {
+            let n = h.steps();
+            let warm = match &self.prev[i] {
+                Some(p) => {
+                    self.warm.resize(2 * n, 0.0);
+                    shift_warm_start(p, &mut self.warm);
+                    WarmStart::Sequence(&self.warm)
+                }
+                None => WarmStart::Cold,
+            };
+            let t0 = self.clock.now_s();
+            let sol = match self
+                .solver
+                .solve(ctx.agent, ctx.target, n, warm, &self.clock)
+            {
+                Ok(s) => s,
+                Err(e) => {
+                    tracing::debug!(error = %e, horizon = %h, "audit solve failed");
+                    self.report.solver_errors += 1;
+                    self.prev[i] = None;
+                    return false;
+                }
+            };
+            let measured_s = self.clock.now_s() - t0;
+            let time_s = self.timing.onboard_s(measured_s, h, sol.status.iterations);
+            self.actual.push(Candidate {
+                horizon: h.get(),
+                u_radps: sol.first_input(),
+                time_s,
+            });
+            self.prev[i] = Some(sol.inputs);
+        }
+        true
+    }
+
+    /// Scores `chosen` (an index into the candidates `horizons`) against the oracle; returns
+    /// the oracle's index.
+    pub(super) fn score(
+        &mut self,
+        horizons: &[Horizon],
+        predicted: &[Candidate],
+        chosen: usize,
+        weights: &SelectionWeights,
+        remote_available: bool,
+    ) -> Option<usize> {
+        let best = select_into(
+            &self.actual,
+            weights,
+            remote_available,
+            &mut self.costs,
+            &mut self.external,
+        )
+        .ok()?;
+        let r = &mut self.report;
+        r.steps += 1;
+        *r.oracle_choices.entry(horizons[best]).or_default() += 1;
+        r.agreements += u64::from(best == chosen);
+        r.cost_allocator += self.costs[chosen];
+        r.cost_oracle += self.costs[best];
+        for ((e, p), a) in self.errors.iter_mut().zip(predicted).zip(&self.actual) {
+            let (dr, dl, dt) = (
+                p.u_radps[0] - a.u_radps[0],
+                p.u_radps[1] - a.u_radps[1],
+                p.time_s - a.time_s,
+            );
+            e.n += 1;
+            e.dr2 += dr * dr;
+            e.dl2 += dl * dl;
+            e.t2 += dt * dt;
+            e.t += a.time_s;
+        }
+        Some(best)
+    }
+
+    pub(super) fn report(&self, horizons: &[Horizon]) -> AuditReport {
+        let mut r = self.report.clone();
+        r.regret_fraction = if r.cost_oracle > 0.0 {
+            (r.cost_allocator - r.cost_oracle) / r.cost_oracle
+        } else {
+            0.0
+        };
+        r.prediction_rms = horizons
+            .iter()
+            .zip(&self.errors)
+            .filter(|(_, e)| e.n > 0)
+            .map(|(&h, e)| {
+                let n = e.n as f64;
+                PredictionError {
+                    horizon: h,
+                    n: e.n,
+                    omega_dr_rms_radps: (e.dr2 / n).sqrt(),
+                    omega_dl_rms_radps: (e.dl2 / n).sqrt(),
+                    time_rms_s: (e.t2 / n).sqrt(),
+                    time_mean_s: e.t / n,
+                }
+            })
+            .collect();
+        r
+    }
+}

@@ -1,0 +1,211 @@
+//! [`AllocatorPolicy`]: the GP allocator of 7.2 as a [`Policy`].
+//!
+//! Each period it predicts `(u_i, T_i)` for every horizon of its model (one GP per N and
+//! output, [`atoc_allocator::model_file`]), and picks the horizon of eq. 7.2.1
+//! ([`atoc_allocator::select`]). A candidate whose predicted onboard time reaches `T_ext`
+//! goes to a compute node (`remote_placement`, paying `c_ext`); with no live node such a
+//! candidate is chosen only when every candidate needs the node, and then it runs onboard.
+//!
+//! With `audit = true` an oracle also solves every candidate each period and scores the
+//! choice; with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
+//! what better predictions could give).
+//!
+//! The allocator crate counts horizons as `u16`; they become [`Horizon`]s here, once, when
+//! the model is loaded.
+
+use atoc_allocator::model_file::{AllocatorModel, Predictor};
+use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
+use atoc_protocol::{Horizon, HorizonPrediction};
+
+use super::audit::Oracle;
+use super::choice::{Choice, Policy, PolicyContext};
+use super::report::AllocatorReport;
+use crate::config::{AgentConfig, AllocatorApply, AllocatorConfig, PlacementMode};
+use crate::error::ConfigError;
+
+/// The GP allocator (module docs).
+pub struct AllocatorPolicy {
+    model: AllocatorModel,
+    predictor: Predictor,
+    /// The model's horizons, in the order of its predictions.
+    horizons: Vec<Horizon>,
+    weights: SelectionWeights,
+    remote_placement: PlacementMode,
+    fallback_horizon: Horizon,
+    predicted: Vec<Candidate>,
+    costs: Vec<f64>,
+    external: Vec<bool>,
+    oracle: Option<Oracle>,
+    apply_oracle: bool,
+    report: AllocatorReport,
+}
+
+fn invalid_model(reason: String) -> ConfigError {
+    ConfigError::Invalid {
+        field: "policy.allocator.model",
+        reason,
+    }
+}
+
+impl AllocatorPolicy {
+    /// A policy from a loaded model; the model must have been trained for this agent's
+    /// problem (NMPC settings, robot, CPU factor), or its predictions mean nothing here.
+    pub fn new(model: AllocatorModel, cfg: &AgentConfig) -> Result<Self, ConfigError> {
+        let a: &AllocatorConfig = &cfg.policy.allocator;
+        a.weights.validate().map_err(|e| ConfigError::Invalid {
+            field: "policy.allocator.weights",
+            reason: e.to_string(),
+        })?;
+        let meta = &model.meta;
+        if meta.nmpc != cfg.nmpc {
+            return Err(invalid_model(
+                "trained for other NMPC settings than the agent's [nmpc]: retrain (atoc train)"
+                    .into(),
+            ));
+        }
+        if meta.ddr != cfg.ddr {
+            return Err(invalid_model(
+                "trained for another robot model than the agent's [ddr]: retrain".into(),
+            ));
+        }
+        if (meta.cpu_factor - cfg.cpu_factor).abs() > 1e-9 * cfg.cpu_factor {
+            return Err(invalid_model(format!(
+                "trained with cpu_factor {} but the agent runs with {}: its time \
+                 predictions would be off by their ratio; retrain or set cpu_factor",
+                meta.cpu_factor, cfg.cpu_factor
+            )));
+        }
+        let horizons = meta
+            .horizons
+            .iter()
+            .map(|&h| Horizon::new(h).ok_or_else(|| invalid_model("a horizon of 0".into())))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(h) = horizons.iter().find(|h| h.steps() > cfg.nmpc.max_horizon) {
+            return Err(invalid_model(format!(
+                "horizon {h} exceeds nmpc.max_horizon {}",
+                cfg.nmpc.max_horizon
+            )));
+        }
+        let mut weights = a.weights.clone();
+        if a.time_scale_from_model {
+            let n_max = horizons.iter().copied().max().map_or(0, Horizon::get);
+            let tau = model.mean_solve_time_s(n_max).unwrap_or(0.0);
+            if !(tau.is_finite() && tau > 0.0) {
+                return Err(invalid_model(format!(
+                    "no positive mean N = {n_max} solve time in the model ({tau})"
+                )));
+            }
+            weights.time_scale_s = tau;
+        }
+        let k = horizons.len();
+        let apply_oracle = a.apply == AllocatorApply::Oracle;
+        let oracle = if a.audit || apply_oracle {
+            Some(Oracle::new(cfg, k, apply_oracle)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            predictor: model.predictor(),
+            model,
+            horizons,
+            weights,
+            remote_placement: a.remote_placement,
+            fallback_horizon: cfg.policy.fixed_horizon()?,
+            predicted: Vec::with_capacity(k),
+            costs: vec![0.0; k],
+            external: vec![false; k],
+            oracle,
+            apply_oracle,
+            report: AllocatorReport::default(),
+        })
+    }
+
+    /// Reads the model file named in the configuration.
+    pub fn from_config(cfg: &AgentConfig) -> Result<Self, ConfigError> {
+        let path = &cfg.policy.allocator.model;
+        let bytes = std::fs::read(path).map_err(|e| {
+            invalid_model(format!("reading {path}: {e} (make one with `atoc train`)"))
+        })?;
+        let model = AllocatorModel::from_bytes(&bytes)
+            .map_err(|e| invalid_model(format!("{path}: {e}")))?;
+        Self::new(model, cfg)
+    }
+
+    fn fallback(&mut self) -> Choice {
+        self.report.prediction_failures += 1;
+        Choice {
+            horizon: self.fallback_horizon,
+            placement: PlacementMode::Onboard,
+            predicted_time_s: None,
+            predictions: Vec::new(),
+        }
+    }
+}
+
+impl Policy for AllocatorPolicy {
+    fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice {
+        let x = ctx.features.input(self.model.meta.feature_set);
+        if let Err(e) = self
+            .predictor
+            .predict(&self.model, x.as_slice(), &mut self.predicted)
+        {
+            tracing::warn!(error = %e, "allocator prediction failed; fallback horizon");
+            return self.fallback();
+        }
+        let remote = ctx.live_nodes > 0;
+        let Ok(mut pick) = select_into(
+            &self.predicted,
+            &self.weights,
+            remote,
+            &mut self.costs,
+            &mut self.external,
+        ) else {
+            tracing::warn!("allocator selection failed; fallback horizon");
+            return self.fallback();
+        };
+        let predictions = self
+            .horizons
+            .iter()
+            .zip(&self.predicted)
+            .zip(&self.costs)
+            .map(|((&horizon, c), &cost)| HorizonPrediction {
+                horizon,
+                omega_dr_radps: c.u_radps[0],
+                omega_dl_radps: c.u_radps[1],
+                time_s: c.time_s,
+                cost,
+            })
+            .collect();
+        let mut external = self.external[pick];
+        if let Some(o) = self.oracle.as_mut()
+            && o.solve_all(ctx, &self.horizons)
+            && let Some(best) =
+                o.score(&self.horizons, &self.predicted, pick, &self.weights, remote)
+            && self.apply_oracle
+        {
+            pick = best;
+            external = o.external[best];
+        }
+        let horizon = self.horizons[pick];
+        let r = &mut self.report;
+        r.decisions += 1;
+        *r.choices.entry(horizon).or_default() += 1;
+        r.external_choices += u64::from(external);
+        Choice {
+            horizon,
+            placement: if external && remote {
+                self.remote_placement
+            } else {
+                PlacementMode::Onboard
+            },
+            predicted_time_s: Some(self.predicted[pick].time_s),
+            predictions,
+        }
+    }
+
+    fn allocator_report(&self) -> Option<AllocatorReport> {
+        let mut r = self.report.clone();
+        r.audit = self.oracle.as_ref().map(|o| o.report(&self.horizons));
+        Some(r)
+    }
+}

@@ -1,0 +1,52 @@
+//! What the GP allocator did over a run, and its score against the oracle.
+
+use std::collections::BTreeMap;
+
+use atoc_protocol::Horizon;
+use serde::{Deserialize, Serialize};
+
+/// What the allocator did over a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AllocatorReport {
+    /// Decisions made with the model.
+    pub decisions: u64,
+    /// Chosen horizons (allocator's choice) and how often.
+    pub choices: BTreeMap<Horizon, u64>,
+    /// Choices whose predicted time reached `T_ext` (sent to a node when one was live).
+    pub external_choices: u64,
+    /// Periods the model could not predict (bad features): the fallback horizon was used.
+    pub prediction_failures: u64,
+    pub audit: Option<AuditReport>,
+}
+
+/// The allocator scored against the oracle (see [`super::AllocatorPolicy`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AuditReport {
+    pub steps: u64,
+    /// Whether the applied choice was the oracle's (`apply = "oracle"`).
+    pub applied_oracle: bool,
+    pub oracle_choices: BTreeMap<Horizon, u64>,
+    /// Steps where the allocator chose the oracle's horizon.
+    pub agreements: u64,
+    /// Σ_k J_k of the allocator's choices, with actual (u, T).
+    pub cost_allocator: f64,
+    /// Σ_k J_k of the oracle's choices.
+    pub cost_oracle: f64,
+    /// (cost_allocator − cost_oracle) / cost_oracle.
+    pub regret_fraction: f64,
+    /// Per horizon: RMS of the predicted minus actual first input (both wheels) and time.
+    pub prediction_rms: Vec<PredictionError>,
+    /// Audit solves that failed (the step is then not scored).
+    pub solver_errors: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PredictionError {
+    pub horizon: Horizon,
+    pub n: u64,
+    pub omega_dr_rms_radps: f64,
+    pub omega_dl_rms_radps: f64,
+    pub time_rms_s: f64,
+    /// Mean actual time, to read the time error against \[s\].
+    pub time_mean_s: f64,
+}

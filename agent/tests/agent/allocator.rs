@@ -1,0 +1,271 @@
+//! The GP allocator as the agent's policy: its choice is eq. 7.2.1 on the bank's predictions,
+//! external choices go to a node only when one is live, a model for another agent is refused,
+//! bad features fall back, and the audit's oracle is the argmin of the actual costs.
+
+use atoc_agent::config::{AllocatorApply, PolicyKind, TimingMode};
+use atoc_agent::{AgentConfig, AllocatorPolicy, DelayEstimator, Features, PlacementMode, Policy};
+use atoc_agent::{ConfigError, PolicyContext};
+use atoc_allocator::features::FeatureSet;
+use atoc_allocator::fit::fit_bank;
+use atoc_allocator::generate::GeneratorConfig;
+use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
+use atoc_allocator::select::{Candidate, select};
+use atoc_allocator::{Dataset, DatasetMeta, Generator, Sample, Split};
+use atoc_control::{DdrModel, DdrState};
+use atoc_gp::{FitConfig, GpConfig, Solver};
+use atoc_nmpc::{NmpcSolver, NoClock, TargetState, WarmStart};
+use atoc_protocol::Horizon;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const HORIZONS: [u16; 3] = [5, 10, 20];
+
+/// Outputs a smooth function of the features; the time grows with N.
+fn truth(h: u16, x: &[f64; 6]) -> [f64; 3] {
+    let k = f64::from(h) / 10.0;
+    [
+        (x[2] + 2.0 * k * x[5]).clamp(-10.0, 10.0),
+        (x[3] - 2.0 * k * x[5]).clamp(-10.0, 10.0),
+        1e-4 * f64::from(h) * (1.0 + x[0]),
+    ]
+}
+
+fn model(cfg: &AgentConfig) -> AllocatorModel {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut samples = Vec::new();
+    for &h in &HORIZONS {
+        for i in 0..150u32 {
+            let features = [
+                rng.random_range(0.0..0.5),
+                rng.random_range(0.0..1.0),
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-0.2..0.2),
+                rng.random_range(-1.0..1.0),
+            ];
+            let y = truth(h, &features);
+            samples.push(Sample {
+                group: i,
+                generator: Generator::Random,
+                split: if i % 10 == 0 {
+                    Split::Validation
+                } else {
+                    Split::Train
+                },
+                horizon: h,
+                step: 0,
+                state: [0.0; 9],
+                target: [0.0; 5],
+                features,
+                omega_dr_radps: y[0],
+                omega_dl_radps: y[1],
+                solve_time_s: y[2],
+                iterations: 3,
+                converged: true,
+            });
+        }
+    }
+    let ds = Dataset {
+        meta: DatasetMeta::new(
+            GeneratorConfig {
+                horizons: HORIZONS.to_vec(),
+                ..GeneratorConfig::default()
+            },
+            cfg.nmpc,
+            cfg.ddr,
+            cfg.cpu_factor,
+        ),
+        samples,
+    };
+    let gp = GpConfig {
+        fit: FitConfig {
+            subset_size: 100,
+            restarts: 1,
+            screen_size: 50,
+            max_iter: 30,
+            ..FitConfig::default()
+        },
+        solver: Solver::Cholesky,
+        ..GpConfig::default()
+    };
+    let fitted = fit_bank(&ds, FeatureSet::Thesis, &gp, 2, &NoClock).unwrap();
+    AllocatorModel::new(
+        ModelMeta::for_dataset(&ds, FeatureSet::Thesis, "test"),
+        fitted.bank,
+    )
+    .unwrap()
+}
+
+fn agent_config() -> AgentConfig {
+    let mut cfg = AgentConfig::default();
+    cfg.policy.kind = PolicyKind::Allocator;
+    cfg.timing = TimingMode::Modeled;
+    cfg
+}
+
+/// Random agent/target pairs near each other.
+fn situations(n: usize) -> Vec<(DdrState, TargetState)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    (0..n)
+        .map(|_| {
+            let mut x = DdrState::zeros();
+            x[0] = rng.random_range(-0.3..0.3);
+            x[1] = rng.random_range(-0.3..0.3);
+            x[2] = rng.random_range(-3.0..3.0);
+            x[4] = rng.random_range(-6.0..6.0);
+            x[7] = rng.random_range(-6.0..6.0);
+            let t = TargetState {
+                x_m: 0.0,
+                y_m: 0.0,
+                theta_rad: rng.random_range(-3.0..3.0),
+                v_mps: rng.random_range(-0.2..0.2),
+                omega_radps: rng.random_range(-1.0..1.0),
+            };
+            (x, t)
+        })
+        .collect()
+}
+
+fn decide(
+    p: &mut dyn Policy,
+    cfg: &AgentConfig,
+    x: &DdrState,
+    t: &TargetState,
+    live_nodes: usize,
+) -> atoc_agent::Choice {
+    let delays = DelayEstimator::new(cfg);
+    let ctx = PolicyContext {
+        step: 0,
+        stamp_ns: 0,
+        agent: x,
+        target: t,
+        features: Features::new(x, t),
+        live_nodes,
+        delays: &delays,
+        ts_s: cfg.ts_s,
+    };
+    p.decide(&ctx)
+}
+
+#[test]
+fn the_choice_is_eq_7_2_1_on_the_predictions() {
+    let cfg = agent_config();
+    let m = model(&cfg);
+    let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
+    let mut weights = cfg.policy.allocator.weights.clone();
+    // τ from the model: its mean N_max training time.
+    let tau = m.mean_solve_time_s(20).unwrap();
+    weights.time_scale_s = tau;
+    let mut predictor = m.predictor();
+    let mut cands: Vec<Candidate> = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for (x, t) in situations(60) {
+        let choice = decide(&mut policy, &cfg, &x, &t, 0);
+        predictor
+            .predict(&m, &Features::new(&x, &t).gp_input(), &mut cands)
+            .unwrap();
+        let sel = select(&cands, &weights, false).unwrap();
+        assert_eq!(choice.horizon.get(), cands[sel.index].horizon);
+        assert_eq!(choice.placement, PlacementMode::Onboard);
+        assert_eq!(choice.predicted_time_s, Some(cands[sel.index].time_s));
+        assert_eq!(choice.predictions.len(), HORIZONS.len());
+        for ((p, c), cost) in choice.predictions.iter().zip(&cands).zip(&sel.costs) {
+            assert_eq!(p.horizon.get(), c.horizon);
+            assert_eq!(p.omega_dr_radps, c.u_radps[0]);
+            assert_eq!(p.cost, *cost);
+        }
+        seen.insert(choice.horizon);
+    }
+    // The situations are varied enough that the trade-off is not one-sided.
+    assert!(seen.len() >= 2, "always {seen:?}");
+    let r = policy.allocator_report().unwrap();
+    assert_eq!(r.decisions, 60);
+    assert_eq!(r.choices.values().sum::<u64>(), 60);
+    assert!(r.audit.is_none());
+}
+
+#[test]
+fn external_choices_go_to_a_node_only_when_one_is_live() {
+    let mut cfg = agent_config();
+    // Every predicted time is external, and the input term dominates: N_max is chosen.
+    cfg.policy.allocator.weights.t_ext_s = 1e-12;
+    let mut policy = AllocatorPolicy::new(model(&cfg), &cfg).unwrap();
+    let (x, t) = situations(1)[0];
+    let remote = decide(&mut policy, &cfg, &x, &t, 2);
+    assert_eq!(remote.placement, PlacementMode::RemoteWithFallback);
+    let alone = decide(&mut policy, &cfg, &x, &t, 0);
+    assert_eq!(alone.placement, PlacementMode::Onboard);
+    assert_eq!(policy.allocator_report().unwrap().external_choices, 2);
+}
+
+#[test]
+fn a_model_for_another_agent_is_refused() {
+    let cfg = agent_config();
+    let m = model(&cfg);
+    let mut other = cfg.clone();
+    other.cpu_factor = 4.0;
+    let err = AllocatorPolicy::new(m.clone(), &other).err().unwrap();
+    assert!(matches!(&err, ConfigError::Invalid { reason, .. } if reason.contains("cpu_factor")));
+    let mut other = cfg.clone();
+    other.nmpc.weights.c_d *= 2.0;
+    assert!(AllocatorPolicy::new(m.clone(), &other).is_err());
+    let mut other = cfg.clone();
+    other.nmpc.max_horizon = 10;
+    assert!(AllocatorPolicy::new(m, &other).is_err());
+    let mut missing = cfg.clone();
+    missing.policy.allocator.model = "/nonexistent/model.json".into();
+    let err = AllocatorPolicy::from_config(&missing).err().unwrap();
+    assert!(err.to_string().contains("atoc train"), "{err}");
+}
+
+#[test]
+fn non_finite_features_fall_back_and_are_counted() {
+    let cfg = agent_config();
+    let mut policy = AllocatorPolicy::new(model(&cfg), &cfg).unwrap();
+    let (x, mut t) = situations(1)[0];
+    t.v_mps = f64::NAN;
+    let c = decide(&mut policy, &cfg, &x, &t, 1);
+    assert_eq!(c.horizon.steps(), cfg.policy.horizon);
+    assert_eq!(c.placement, PlacementMode::Onboard);
+    assert!(c.predictions.is_empty());
+    assert_eq!(policy.allocator_report().unwrap().prediction_failures, 1);
+}
+
+#[test]
+fn the_oracle_is_the_argmin_of_the_actual_costs() {
+    let mut cfg = agent_config();
+    cfg.policy.allocator.apply = AllocatorApply::Oracle;
+    let m = model(&cfg);
+    let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
+    let mut weights = cfg.policy.allocator.weights.clone();
+    weights.time_scale_s = m.mean_solve_time_s(20).unwrap();
+    let (x, t) = situations(1)[0];
+    let choice = decide(&mut policy, &cfg, &x, &t, 0);
+    // Independently: cold solves (the audit's first step), modeled times × cpu_factor.
+    let mut solver = NmpcSolver::new(DdrModel::new(cfg.ddr).unwrap(), cfg.nmpc).unwrap();
+    let actual: Vec<Candidate> = HORIZONS
+        .iter()
+        .map(|&h| {
+            let s = solver
+                .solve(&x, &t, usize::from(h), WarmStart::Cold, &NoClock)
+                .unwrap();
+            Candidate {
+                horizon: h,
+                u_radps: s.first_input(),
+                time_s: cfg.cpu_factor
+                    * cfg
+                        .modeled
+                        .solve_s(Horizon::new(h).unwrap(), s.status.iterations),
+            }
+        })
+        .collect();
+    let best = select(&actual, &weights, false).unwrap();
+    assert_eq!(choice.horizon.get(), actual[best.index].horizon);
+    let audit = policy.allocator_report().unwrap().audit.unwrap();
+    assert!(audit.applied_oracle);
+    assert_eq!(audit.steps, 1);
+    assert_eq!(audit.cost_oracle, best.costs[best.index]);
+    // The oracle minimizes the actual cost: no choice beats it.
+    assert!(audit.cost_allocator >= audit.cost_oracle);
+    assert!(audit.regret_fraction >= 0.0);
+}

@@ -1,0 +1,57 @@
+//! The `compute-node` command line beyond [`ServiceArgs`], and the config it resolves to.
+
+use std::path::PathBuf;
+
+use atoc_bus::ServiceArgs;
+use atoc_protocol::Id;
+use clap::Args;
+
+use crate::config::{ComputeNodeConfig, ConfigError};
+
+/// Flags that override fields of the config file, and where the report goes.
+#[derive(Debug, Clone, Default, PartialEq, Args)]
+pub struct ComputeNodeOverrides {
+    /// Node id (overrides the configuration's `node`).
+    #[arg(long, env = "ATOC_NODE")]
+    pub node: Option<String>,
+    /// Solver threads (overrides the configuration; default one per core).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Do not run the camera (a pure solver node).
+    #[arg(long)]
+    pub no_camera: bool,
+    /// Write the final report (JSON) to this file; otherwise it is logged.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+impl ComputeNodeOverrides {
+    pub fn apply(&self, cfg: &mut ComputeNodeConfig) -> Result<(), ConfigError> {
+        if let Some(node) = &self.node {
+            cfg.node = Id::new(node.clone()).map_err(|e| ConfigError::Invalid {
+                field: "node",
+                reason: e.to_string(),
+            })?;
+        }
+        if let Some(w) = self.workers {
+            cfg.workers = Some(w);
+        }
+        if self.no_camera {
+            cfg.enable_camera = false;
+        }
+        Ok(())
+    }
+}
+
+impl ComputeNodeConfig {
+    /// What the binary runs: `--config` (defaults without it), then `overrides`; checked.
+    pub fn resolve(
+        args: &ServiceArgs,
+        overrides: &ComputeNodeOverrides,
+    ) -> Result<Self, ConfigError> {
+        let mut cfg: Self = args.load_config()?;
+        overrides.apply(&mut cfg)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}

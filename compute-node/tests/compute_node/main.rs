@@ -1,0 +1,8 @@
+//! The integration tests of compute-node, one binary (one link for all of them).
+mod camera_ekf;
+mod camera_estimator;
+mod camera_projection;
+mod pool;
+mod service_camera;
+mod service_config;
+mod service_pool;

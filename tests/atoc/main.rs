@@ -1,0 +1,7 @@
+//! The `atoc` crate's integration tests, one binary (each test binary links zenoh once).
+mod bench_remote;
+mod cli;
+mod common;
+mod processes;
+mod run;
+mod train;

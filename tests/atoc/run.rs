@@ -1,0 +1,92 @@
+//! `atoc run` in-process: the embedded default parses, the chase works, and with modeled
+//! compute times the same seed gives the same run.
+
+use atoc::run::{ChaseArgs, DEFAULT_RUN_TOML, RunArgs, RunConfig, resolve_config, run_chase};
+use atoc_protocol::WireFormat;
+
+fn config(scenario: &str, duration_s: f64, seed: u64, modeled: bool) -> RunConfig {
+    resolve_config(&RunArgs {
+        chase: ChaseArgs {
+            scenario: Some(scenario.into()),
+            duration_s: Some(duration_s),
+            seed: Some(seed),
+            modeled_timing: modeled,
+            ..ChaseArgs::default()
+        },
+        ..RunArgs::default()
+    })
+    .expect("config")
+}
+
+fn chase(cfg: RunConfig, format: WireFormat) -> atoc::run::RunSummary {
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        tokio::time::timeout(std::time::Duration::from_secs(120), run_chase(cfg, format))
+            .await
+            .expect("the run finished in time")
+            .expect("the run succeeded")
+    })
+}
+
+#[test]
+fn shipped_run_config_parses_and_is_the_default() {
+    let cfg = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
+    assert_eq!(cfg.world_sim.world.scenario, "thesis");
+    assert_eq!(cfg.agents().len(), 1);
+    assert_eq!(cfg.agents()[0].robot, "ugv0");
+    assert!(RunConfig::from_toml_str("no_such_field = 1").is_err());
+}
+
+#[test]
+fn the_robot_chases_the_quadrotor() {
+    // Modeled solve times: a deadline count must not depend on how loaded the test machine is
+    // (a debug build × cpu_factor 5 can miss Ts under load).
+    let s = chase(config("hover_line", 15.0, 1, true), WireFormat::Postcard);
+    assert_eq!(s.steps, 376, "15 s at Ts = 0.04 s");
+    assert_eq!(s.missed_deadlines, 0);
+    assert_eq!(s.onboard_solves, s.steps, "one onboard solve per period");
+    assert_eq!(s.rejected_messages, 0);
+    assert!(
+        s.position_error_rms_m < 0.05,
+        "position error {} m",
+        s.position_error_rms_m
+    );
+    assert!(
+        s.heading_error_rms_rad < 0.3,
+        "heading error {} rad",
+        s.heading_error_rms_rad
+    );
+}
+
+#[test]
+fn the_chase_works_with_measured_solve_times() {
+    // The measured clock: whatever the machine's load, every period gets a command and the
+    // robot keeps up (a missed deadline holds the previous sequence, it does not lose track).
+    let s = chase(config("hover_line", 15.0, 1, false), WireFormat::Postcard);
+    assert_eq!(s.steps, 376);
+    assert_eq!(s.rejected_messages, 0);
+    assert!(
+        s.missed_deadlines < s.steps / 2,
+        "{} missed",
+        s.missed_deadlines
+    );
+    assert!(
+        s.position_error_rms_m < 0.1,
+        "position error {} m",
+        s.position_error_rms_m
+    );
+}
+
+#[test]
+fn same_seed_same_run_in_lockstep_with_modeled_timing() {
+    let a = chase(config("figure_eight", 8.0, 7, true), WireFormat::Postcard);
+    let b = chase(config("figure_eight", 8.0, 7, true), WireFormat::Json);
+    assert_eq!(a.steps, b.steps);
+    // Bit-identical scores: same truth, same camera noise, same solves, whatever the format.
+    assert_eq!(a.scores, b.scores);
+    let c = chase(config("figure_eight", 8.0, 8, true), WireFormat::Postcard);
+    assert_ne!(
+        a.scores, c.scores,
+        "another seed gives another camera noise"
+    );
+}

@@ -1,0 +1,6 @@
+//! The integration tests of world-sim, one binary (one link for all of them).
+mod quadrotor;
+mod robots;
+mod scenarios;
+mod service;
+mod world;
