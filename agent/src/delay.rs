@@ -18,7 +18,7 @@
 
 use std::collections::HashMap;
 
-use atoc_control::time::s_to_ns;
+use atoc_control::time::{ns_to_s, s_to_ns};
 use atoc_control::{DdrModel, DdrState, ModelError, WheelInput, unicycle};
 use atoc_nmpc::TargetState;
 use atoc_protocol::Horizon;
@@ -190,7 +190,7 @@ pub fn predict_agent(
         if result.is_err() {
             return;
         }
-        let dt = (b - a) as f64 * 1e-9;
+        let dt = ns_to_s(b - a);
         match model.step_within(&xk, &WheelInput::from(u), dt, PREDICTION_SUBSTEP_S) {
             Ok(next) => xk = next,
             Err(e) => result = Err(e),

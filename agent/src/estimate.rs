@@ -20,6 +20,7 @@
 
 use std::collections::VecDeque;
 
+use atoc_control::time::ns_to_s;
 use atoc_control::{DdrParams, DdrState, ObserverConfig, WheelInput, WheelObserver, WheelStates};
 use atoc_nmpc::TargetState;
 use nalgebra::Vector2;
@@ -222,7 +223,7 @@ impl Estimator {
             });
         }
         let (t0, t1) = (last.stamp_ns, e.stamp_ns);
-        let span_s = (t1 - t0) as f64 * 1e-9;
+        let span_s = ns_to_s(t1 - t0);
         if span_s > MAX_ENCODER_GAP_S {
             // Lost track: keep the wheel estimate, restart the angle reference here.
             let w = self.observer.wheel_states();
@@ -244,7 +245,7 @@ impl Estimator {
             } else {
                 y0 + (y1 - y0) * ((b - t0) as f64 / span)
             };
-            let dt_s = (b - a) as f64 * 1e-9;
+            let dt_s = ns_to_s(b - a);
             if let Err(e) = observer.update(&y, &WheelInput::from(u), None, dt_s) {
                 err = Some(e);
             }

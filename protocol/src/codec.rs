@@ -12,7 +12,8 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::message::{Message, MessageKind, PROTOCOL_VERSION, Payload};
+use crate::kind::MessageKind;
+use crate::message::{Message, PROTOCOL_VERSION, Payload};
 use crate::validate::ValidationError;
 
 /// Zenoh encoding string of postcard payloads (a custom encoding; Zenoh keeps it verbatim).

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::id::Id;
 pub use crate::key_error::KeyError;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 
 /// First chunk of every atoc key.
 pub const ROOT: &str = "atoc";

@@ -70,6 +70,7 @@ mod horizon;
 mod id;
 mod key_error;
 mod keys;
+mod kind;
 mod message;
 mod messages;
 mod validate;
@@ -82,6 +83,7 @@ pub use codec::{
 pub use horizon::{Horizon, HorizonError};
 pub use id::{Id, MAX_ID_LEN, validate_id};
 pub use keys::{DEFAULT_WORLD, KeyError, KeyKind, Keys, ParsedKey, ROOT, Role, parse_key};
-pub use message::{Message, MessageKind, PROTOCOL_VERSION, Payload, UnknownKind};
+pub use kind::{MessageKind, UnknownKind};
+pub use message::{Message, PROTOCOL_VERSION, Payload};
 pub use messages::*;
 pub use validate::ValidationError;

@@ -1,10 +1,8 @@
-//! The envelope: one enum over every message, its kind tag, and typed access.
-
-use std::fmt;
-use std::str::FromStr;
+//! The envelope: one enum over every message, and typed access.
 
 use serde::{Deserialize, Serialize};
 
+use crate::kind::MessageKind;
 use crate::messages::*;
 use crate::validate::ValidationError;
 
@@ -29,24 +27,6 @@ macro_rules! envelope {
         #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
         pub enum Message {
             $($name($name),)+
-        }
-
-        /// Which message a [`Message`] holds; its name is the schema suffix of an encoding.
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-        pub enum MessageKind {
-            $($name,)+
-        }
-
-        impl MessageKind {
-            /// Every kind, in variant order.
-            pub const ALL: &'static [MessageKind] = &[$(MessageKind::$name,)+];
-
-            /// The type name, e.g. `"TruthUav"`.
-            pub const fn as_str(self) -> &'static str {
-                match self {
-                    $(MessageKind::$name => stringify!($name),)+
-                }
-            }
         }
 
         impl Message {
@@ -91,19 +71,7 @@ macro_rules! envelope {
     };
 }
 
-envelope!(
-    TruthUav,
-    TruthUgv,
-    EncoderReading,
-    WheelCmd,
-    CameraUgv,
-    CameraUav,
-    SolveRequest,
-    SolveReply,
-    NodeLoad,
-    Decision,
-    ClockTick,
-);
+crate::kind::with_messages!(envelope);
 
 impl Message {
     /// Simulated time the message refers to (ns); `None` for a solve reply.
@@ -121,27 +89,5 @@ impl Message {
             Message::Decision(m) => Some(m.stamp_ns),
             Message::ClockTick(m) => Some(m.stamp_ns),
         }
-    }
-}
-
-impl fmt::Display for MessageKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Unknown message type name.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown message type {0:?}")]
-pub struct UnknownKind(pub String);
-
-impl FromStr for MessageKind {
-    type Err = UnknownKind;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        MessageKind::ALL
-            .iter()
-            .copied()
-            .find(|k| k.as_str() == s)
-            .ok_or_else(|| UnknownKind(s.to_owned()))
     }
 }

@@ -4,7 +4,7 @@
 //! integrate or optimize it, sizes that agree (a warm start holds `2N` inputs), counts that
 //! are consistent (busy workers ≤ workers).
 
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 
 /// A message that decodes but must not be used.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

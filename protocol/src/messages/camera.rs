@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::nmpc::TARGET_LEN;
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Estimated agent pose and world-frame velocity (pose measurement + EKF).

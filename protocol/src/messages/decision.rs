@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::horizon::Horizon;
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Where the step's NMPC was planned to run.

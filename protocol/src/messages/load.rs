@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// A compute node's queue and worker pool, published periodically.

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use super::truth::UGV_STATE_LEN;
 use crate::horizon::Horizon;
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Length of the target `[x, y, θ, v, ω]` (3.2.10-3.2.13).

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Length of the DDR state `[x, y, θ, i_r, ω_r, e_r, i_l, ω_l, e_l]` (5.1.2).

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::id::Id;
-use crate::message::MessageKind;
+use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Wheel angles as the encoders give them (cumulative, not wrapped; quantized by the sim).
