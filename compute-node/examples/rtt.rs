@@ -101,6 +101,7 @@ fn request(id: u64, horizon: u16, warm: Option<Vec<f64>>) -> SolveRequest {
         target: [-0.5, 0.2, 3.0, 0.2, 0.1], // behind the robot: a few iterations
         warm_start: warm,
         deadline_ns: 1_000_000_000,
+        problem: ComputeNodeConfig::default().problem_fingerprint(),
     }
 }
 

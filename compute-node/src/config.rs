@@ -95,6 +95,11 @@ fn invalid(field: &'static str, reason: String) -> ConfigError {
 }
 
 impl ComputeNodeConfig {
+    /// The fingerprint of the problem this node solves: a request must carry the same.
+    pub fn problem_fingerprint(&self) -> u64 {
+        self.nmpc.problem_fingerprint(&self.ddr)
+    }
+
     /// Parses a TOML document and validates it.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let cfg: Self = atoc_bus::parse_toml(text).map_err(ConfigError::Toml)?;

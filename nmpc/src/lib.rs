@@ -102,6 +102,7 @@ pub mod cost_function;
 mod ddp;
 pub mod discrete;
 pub mod error;
+mod fingerprint;
 pub mod problem;
 pub mod reference;
 mod riccati;

@@ -237,6 +237,11 @@ fn echo_key(world: &str) -> String {
 
 /// A solve request like the agent's: the robot at rest, the target behind it and moving a
 /// little from one request to the next, so that a warm start still takes iterations.
+/// The problem a `compute-node` started without a config solves.
+fn node_problem() -> u64 {
+    atoc_compute_node::ComputeNodeConfig::default().problem_fingerprint()
+}
+
 fn solve_request(
     id: u64,
     horizon: Horizon,
@@ -259,6 +264,7 @@ fn solve_request(
         ],
         warm_start: warm,
         deadline_ns: u64::try_from(deadline.as_nanos()).unwrap_or(u64::MAX),
+        problem: node_problem(),
     }
 }
 

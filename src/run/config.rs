@@ -42,6 +42,21 @@ impl RunConfig {
         toml::from_str(text)
     }
 
+    /// One NMPC problem: the compute node solves the agent's (`[agent.nmpc]` weights, bounds,
+    /// tolerance, iteration limit, T_s, and `[agent.ddr]`); of its own `[compute_node.nmpc]`
+    /// it keeps only its capacity, `max_horizon` and `max_time_s`. Applied when loading, so a
+    /// remote solve is never refused for a problem mismatch inside one run.
+    pub fn with_one_problem(mut self) -> Self {
+        let node = &mut self.compute_node;
+        node.nmpc = atoc_nmpc::NmpcConfig {
+            max_horizon: node.nmpc.max_horizon,
+            max_time_s: node.nmpc.max_time_s,
+            ..self.agent.nmpc
+        };
+        node.ddr = self.agent.ddr;
+        self
+    }
+
     /// One agent config per robot of the world.
     pub fn agents(&self) -> Vec<AgentConfig> {
         self.world_sim

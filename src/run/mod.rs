@@ -72,7 +72,8 @@ pub struct RunArgs {
 
 /// The run configuration in `path`, or the built-in one.
 pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
-    Ok(atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?)
+    let cfg: RunConfig = atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?;
+    Ok(cfg.with_one_problem())
 }
 
 /// Merge the command-line overrides into the configuration.

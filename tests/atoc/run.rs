@@ -90,3 +90,34 @@ fn same_seed_same_run_in_lockstep_with_modeled_timing() {
         "another seed gives another camera noise"
     );
 }
+
+/// One NMPC problem in a run: the node takes the agent's, so with the shipped config (agent
+/// R = 0.1, node default R = 1e-3 before unifying) every remote solve is accepted and solved.
+#[test]
+fn the_compute_node_solves_the_agents_problem() {
+    let raw = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
+    assert_ne!(
+        raw.compute_node.problem_fingerprint(),
+        raw.agent.nmpc.problem_fingerprint(&raw.agent.ddr),
+        "the shipped file gives the node no weights of its own"
+    );
+    let cfg = atoc::run::load_config(None).unwrap();
+    assert_eq!(
+        cfg.compute_node.problem_fingerprint(),
+        cfg.agent.nmpc.problem_fingerprint(&cfg.agent.ddr)
+    );
+    assert_eq!(
+        cfg.compute_node.nmpc.max_horizon,
+        raw.compute_node.nmpc.max_horizon
+    );
+
+    let mut cfg = config("hover_line", 4.0, 3, true);
+    cfg.agent.policy.placement = atoc_agent::PlacementMode::RemoteWithFallback;
+    let s = chase(cfg, WireFormat::Postcard);
+    let pool = s.compute_node.pool.as_ref().expect("a pool report");
+    assert_eq!(pool.problem_mismatch, 0);
+    assert!(
+        s.remote_solves > 0 && pool.solved >= s.remote_solves,
+        "{s:?}"
+    );
+}

@@ -63,6 +63,8 @@ pub struct AgentCore {
     inputs: Inputs,
     ts_ns: u64,
     max_horizon: Horizon,
+    /// The fingerprint every remote request carries: a node solves this problem or refuses.
+    problem: u64,
     model: DdrModel,
     solver: NmpcSolver,
     delays: DelayEstimator,
@@ -92,6 +94,7 @@ impl AgentCore {
         tally.report.robot = robot.to_string();
         Ok(Self {
             ts_ns: s_to_ns(cfg.ts_s),
+            problem: cfg.nmpc.problem_fingerprint(&cfg.ddr),
             delays: DelayEstimator::new(&cfg),
             timing: TimingModel::new(&cfg),
             cfg,
@@ -106,6 +109,11 @@ impl AgentCore {
             last_tick_ns: None,
             tally,
         })
+    }
+
+    /// The fingerprint of the problem this agent solves (and asks nodes to solve).
+    pub fn problem_fingerprint(&self) -> u64 {
+        self.problem
     }
 
     pub fn config(&self) -> &AgentConfig {
@@ -274,6 +282,7 @@ impl AgentCore {
             target: plan.predicted_target.to_array(),
             warm_start: plan.warm_start.clone(),
             deadline_ns: s_to_ns(self.cfg.remote_deadline_s),
+            problem: self.problem,
         })
     }
 

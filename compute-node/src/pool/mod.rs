@@ -8,6 +8,8 @@
 //!
 //! 1. decode and check ([`parse_request`]): a malformed or out-of-range request is answered
 //!    `Rejected{reason}` at once (with its id when the bytes still decode);
+//!    A request for another problem (its fingerprint, [`atoc_nmpc::NmpcConfig::problem_fingerprint`],
+//!    is not the pool's) is answered `Rejected` too, and counted;
 //! 2. enqueue ([`Pool::try_submit`]): a full queue is answered `Busy{queue_len}` at once;
 //! 3. a worker takes the oldest job. One that waited past its deadline is answered
 //!    `Rejected` ("expired") unsolved; otherwise the time left, capped by the config's
@@ -85,6 +87,8 @@ pub(crate) struct Shared<T> {
     workers: usize,
     capacity: usize,
     max_horizon: usize,
+    /// The fingerprint of the problem the workers solve; requests must carry it.
+    problem: u64,
     format: WireFormat,
     budget_cap_s: f64,
     queue: Mutex<Queue<T>>,
@@ -167,6 +171,7 @@ impl<T: Send + 'static> Pool<T> {
             workers: cfg.workers,
             capacity: cfg.capacity,
             max_horizon: cfg.nmpc.max_horizon,
+            problem: cfg.nmpc.problem_fingerprint(&cfg.ddr),
             format: cfg.format,
             budget_cap_s: cfg.nmpc.max_time_s.unwrap_or(f64::INFINITY),
             queue: Mutex::new(Queue {
@@ -235,6 +240,17 @@ impl<T: Send + 'static> Pool<T> {
             Err(r) => self
                 .shared
                 .send_rejected(ctx, r.format, r.request_id, r.reason),
+            Ok((request, format)) if request.problem != self.shared.problem => {
+                Counters::bump(&self.shared.counters.problem_mismatch);
+                let reason = format!(
+                    "problem fingerprint {:016x} is not this node's {:016x}: the agent and the \
+                     node disagree on the NMPC weights, bounds, tolerance, iteration limit, T_s \
+                     or robot model",
+                    request.problem, self.shared.problem
+                );
+                self.shared
+                    .send_rejected(ctx, format, request.request_id, reason);
+            }
             Ok((request, format)) => {
                 self.observe_stamp(request.stamp_ns);
                 let job = Job {
@@ -304,6 +320,7 @@ impl<T: Send + 'static> Pool<T> {
             rejected: Counters::get(&c.rejected),
             expired: Counters::get(&c.expired),
             solver_errors: Counters::get(&c.solver_errors),
+            problem_mismatch: Counters::get(&c.problem_mismatch),
             per_horizon: s.times.lock().unwrap_or_else(|p| p.into_inner()).snapshot(),
         }
     }

@@ -16,6 +16,8 @@ pub(crate) struct Counters {
     pub expired: AtomicU64,
     /// Of `rejected`: the solver refused the instance or returned a non-finite result.
     pub solver_errors: AtomicU64,
+    /// Of `rejected`: the request's problem fingerprint was not this node's.
+    pub problem_mismatch: AtomicU64,
 }
 
 impl Counters {
@@ -117,5 +119,8 @@ pub struct PoolReport {
     pub rejected: u64,
     pub expired: u64,
     pub solver_errors: u64,
+    /// Requests for another problem than this node's (weights, bounds, model, ...).
+    #[serde(default)]
+    pub problem_mismatch: u64,
     pub per_horizon: Vec<HorizonStats>,
 }

@@ -39,6 +39,7 @@ fn request(id: u64, horizon: u16) -> SolveRequest {
         target: [1.0, 0.5, 0.4, 0.25, 0.1],
         warm_start: None,
         deadline_ns: 10_000_000_000,
+        problem: NmpcConfig::default().problem_fingerprint(&DdrParams::thesis()),
     }
 }
 

@@ -81,6 +81,7 @@ fn request(id: u64, horizon: u16) -> SolveRequest {
         target: [-1.5, 0.3, 3.0, 0.2, 0.0],
         warm_start: None,
         deadline_ns: 10_000_000_000,
+        problem: ComputeNodeConfig::default().problem_fingerprint(),
     }
 }
 
@@ -134,6 +135,10 @@ fn direct(req: &SolveRequest) -> Vec<f64> {
     .inputs
 }
 
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
 fn rejected(r: &SolveReply) -> &str {
     match &r.outcome {
         SolveOutcome::Rejected { reason } => reason,
@@ -163,7 +168,6 @@ async fn serves_solves_rejects_bad_requests_and_keeps_running() {
     assert_eq!((reply.request_id, reply.node.as_str()), (7, "n1"));
     match reply.outcome {
         SolveOutcome::Solved { inputs, status, .. } => {
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&inputs), bits(&direct(&good)));
             assert!(status.solve_time_s > 0.0);
         }
@@ -293,4 +297,51 @@ where
         out.push(h.await.unwrap());
     }
     out
+}
+
+/// A node solves exactly the agent's problem: with the agent's (non-default) weights on both
+/// sides the remote inputs equal an onboard solve's bit for bit, and a request for another
+/// problem is refused with the reason and counted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_node_solves_only_the_problem_the_agent_asked_for() {
+    let bus = bus("svc-problem").await;
+    let mut cfg = node_cfg("np", 1, 4);
+    cfg.nmpc.weights.r_right = 0.1;
+    cfg.nmpc.weights.r_left = 0.1;
+    let node = Node::start(&bus, cfg.clone()).await;
+    let key = bus.keys().nmpc_solve(&cfg.node);
+
+    let mut req = request(1, 30);
+    req.problem = cfg.problem_fingerprint();
+    let reply = get_msg(&bus, &key, req.clone()).await;
+    let SolveOutcome::Solved { inputs, .. } = reply.outcome else {
+        panic!("{reply:?}")
+    };
+    let mut onboard = NmpcSolver::new(DdrModel::new(cfg.ddr).unwrap(), cfg.nmpc).unwrap();
+    let want = onboard
+        .solve(
+            &DdrState::from(req.state),
+            &TargetState::from_array(req.target),
+            req.horizon.steps(),
+            WarmStart::Cold,
+            &NoClock,
+        )
+        .unwrap()
+        .inputs;
+    assert_eq!(bits(&inputs), bits(&want), "remote = onboard, bit for bit");
+    assert_ne!(
+        bits(&inputs),
+        bits(&direct(&req)),
+        "the weights matter: the default problem solves differently"
+    );
+
+    let other = request(2, 30); // the default problem's fingerprint
+    assert_ne!(other.problem, req.problem);
+    let r = get_msg(&bus, &key, other).await;
+    assert_eq!(r.request_id, 2);
+    assert!(rejected(&r).contains("fingerprint"), "{}", rejected(&r));
+
+    let report = node.stop().await;
+    let pool = report.pool.expect("a pool report");
+    assert_eq!((pool.solved, pool.problem_mismatch), (1, 1));
 }

@@ -30,6 +30,9 @@ pub struct SolveRequest {
     pub warm_start: Option<Vec<f64>>,
     /// Time budget from receipt to reply (ns).
     pub deadline_ns: u64,
+    /// Fingerprint of the problem the agent solves (`NmpcConfig::problem_fingerprint`: weights,
+    /// bounds, tolerance, iteration limit, T_s, robot model): a node whose own differs refuses.
+    pub problem: u64,
 }
 
 impl SolveRequest {

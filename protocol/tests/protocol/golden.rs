@@ -73,6 +73,7 @@ pub fn samples() -> Vec<Message> {
             target: [10.0, 11.0, 12.0, 13.0, 14.0],
             warm_start: Some(vec![0.5, 1.5, 2.5, 3.5]),
             deadline_ns: 30_000_000,
+            problem: 0x0123_4567_89ab_cdef,
         }
         .into(),
         SolveReply {
@@ -197,8 +198,9 @@ const GOLDEN: &[(MessageKind, &str, &str)] = &[
             "4000000000000020400000000000002240000000000000244000000000000026",
             "4000000000000028400000000000002a400000000000002c4001040000000000",
             "00e03f000000000000f83f00000000000004400000000000000c408087a70e",
+            "ef9bafcdf8acd19101",
         ),
-        r#"{"version":2,"message":{"SolveRequest":{"request_id":42,"robot":"r1","stamp_ns":1000,"horizon":2,"state":[1.0,2.0,3.0,4.0,5.0,6.0,7.0,8.0,9.0],"target":[10.0,11.0,12.0,13.0,14.0],"warm_start":[0.5,1.5,2.5,3.5],"deadline_ns":30000000}}}"#,
+        r#"{"version":2,"message":{"SolveRequest":{"request_id":42,"robot":"r1","stamp_ns":1000,"horizon":2,"state":[1.0,2.0,3.0,4.0,5.0,6.0,7.0,8.0,9.0],"target":[10.0,11.0,12.0,13.0,14.0],"warm_start":[0.5,1.5,2.5,3.5],"deadline_ns":30000000,"problem":81985529216486895}}}"#,
     ),
     (
         MessageKind::SolveReply,

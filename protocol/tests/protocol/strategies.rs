@@ -117,11 +117,20 @@ pub fn solve_request() -> impl Strategy<Value = SolveRequest> {
                 } else {
                     Just(None).boxed()
                 },
-                any::<u64>(),
+                (any::<u64>(), any::<u64>()),
             )
         })
         .prop_map(
-            |(request_id, robot, stamp_ns, horizon, state, target, warm_start, deadline_ns)| {
+            |(
+                request_id,
+                robot,
+                stamp_ns,
+                horizon,
+                state,
+                target,
+                warm_start,
+                (deadline_ns, problem),
+            )| {
                 SolveRequest {
                     request_id,
                     robot,
@@ -131,6 +140,7 @@ pub fn solve_request() -> impl Strategy<Value = SolveRequest> {
                     target,
                     warm_start,
                     deadline_ns,
+                    problem,
                 }
             },
         )
