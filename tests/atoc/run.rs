@@ -121,3 +121,19 @@ fn the_compute_node_solves_the_agents_problem() {
         "{s:?}"
     );
 }
+
+/// The example configs of the multi-process deployment describe one problem.
+#[test]
+fn the_example_agent_and_node_configs_agree_on_the_problem() {
+    let agent =
+        atoc_agent::AgentConfig::from_toml_str(include_str!("../../deploy/config/agent.toml"))
+            .unwrap();
+    let node = atoc_compute_node::ComputeNodeConfig::from_toml_str(include_str!(
+        "../../deploy/config/compute-node.toml"
+    ))
+    .unwrap();
+    assert_eq!(
+        agent.nmpc.problem_fingerprint(&agent.ddr),
+        node.problem_fingerprint()
+    );
+}
