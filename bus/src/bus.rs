@@ -231,28 +231,43 @@ impl Bus {
     /// Ids of the live services of one role, as their liveliness tokens say; waits at most
     /// `timeout` for the answers.
     pub async fn live(&self, role: Role, timeout: Duration) -> Result<Vec<Id>, BusError> {
+        let found = self.live_at(&self.keys.alive_role(role), timeout).await?;
+        Ok(found.into_iter().map(|(_, id)| id).collect())
+    }
+
+    /// `role`'s live services on every world, as `(world, id)`, sorted.
+    pub async fn live_any_world(
+        &self,
+        role: Role,
+        timeout: Duration,
+    ) -> Result<Vec<(Id, Id)>, BusError> {
+        self.live_at(&Keys::alive_role_any_world(role), timeout)
+            .await
+    }
+
+    async fn live_at(&self, selector: &str, timeout: Duration) -> Result<Vec<(Id, Id)>, BusError> {
         let replies = self
             .session
             .liveliness()
-            .get(self.keys.alive_role(role))
+            .get(selector)
             .timeout(timeout)
             .await
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
-        let mut ids = Vec::new();
+        let mut found = Vec::new();
         let collect = async {
             while let Ok(reply) = replies.recv_async().await {
                 if let Ok(sample) = reply.result()
                     && let Ok(parsed) = atoc_protocol::parse_key(sample.key_expr().as_str())
                     && let atoc_protocol::KeyKind::Alive { id, .. } = parsed.kind
                 {
-                    ids.push(id);
+                    found.push((parsed.world, id));
                 }
             }
         };
         let _ = tokio::time::timeout(timeout + Duration::from_millis(50), collect).await;
-        ids.sort_by(|a, b| a.as_str().cmp(b.as_str()));
-        ids.dedup();
-        Ok(ids)
+        found.sort();
+        found.dedup();
+        Ok(found)
     }
 
     /// Decode a typed message, counting a wrong type as a rejection.

@@ -320,6 +320,12 @@ impl Keys {
     pub fn alive_role(&self, role: Role) -> String {
         self.sel(&format!("alive/{role}/*"))
     }
+
+    /// `role`'s liveliness tokens on every world, `atoc/*/alive/<role>/*` (to tell a user
+    /// which world the services they started did join).
+    pub fn alive_role_any_world(role: Role) -> String {
+        format!("{ROOT}/*/alive/{role}/*")
+    }
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! order. A liveliness subscriber with history sees the tokens already declared and those
 //! that come later; after the wait the run starts anyway, with a warning naming who is missing.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 
 use atoc_bus::Bus;
@@ -19,6 +19,9 @@ use super::shutdown::shutdown_requested;
 pub(crate) struct Peers {
     pub agents: BTreeSet<Id>,
     pub nodes: BTreeSet<Id>,
+    /// When agents were missing: the agents live on other worlds, by world (the usual cause
+    /// is a service started with another `--world`).
+    pub agents_elsewhere: BTreeMap<String, Vec<String>>,
 }
 
 impl Peers {
@@ -91,17 +94,43 @@ pub(crate) async fn wait_for_peers(
             "peers alive"
         );
     } else {
-        let missing: Vec<&str> = peers
+        let missing: Vec<String> = peers
             .missing_agents(robots)
             .iter()
-            .map(|i| i.as_str())
+            .map(|i| i.to_string())
             .collect();
+        if !missing.is_empty() {
+            peers.agents_elsewhere = agents_on_other_worlds(bus).await;
+        }
         tracing::warn!(
+            world = %keys.world(),
             ?missing,
             compute_nodes = peers.nodes.len(),
+            agents_on_other_worlds = ?peers.agents_elsewhere,
             waited_s = wait.as_secs_f64(),
-            "starting without every agent and a compute node"
+            "starting without every agent and a compute node (agents and nodes must join this \
+             world: --world / ATOC_WORLD)"
         );
     }
     Ok(peers)
+}
+
+/// Agents live on any world but this one, by world.
+async fn agents_on_other_worlds(bus: &Bus) -> BTreeMap<String, Vec<String>> {
+    let here = bus.keys().world();
+    let mut out: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    match bus
+        .live_any_world(Role::Agent, Duration::from_millis(300))
+        .await
+    {
+        Ok(found) => {
+            for (world, id) in found.into_iter().filter(|(w, _)| w != here) {
+                out.entry(world.into_string())
+                    .or_default()
+                    .push(id.into_string());
+            }
+        }
+        Err(e) => tracing::debug!(error = %e, "listing agents on other worlds"),
+    }
+    out
 }

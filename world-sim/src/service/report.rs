@@ -33,4 +33,7 @@ pub struct WorldReport {
     pub encoder_readings: u64,
     /// True when the run ended on the shutdown signal before the end of the scenario.
     pub interrupted: bool,
+    /// When an agent was missing at start: agents seen live on other worlds, by world.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub agents_on_other_worlds: BTreeMap<String, Vec<String>>,
 }

@@ -72,7 +72,7 @@ pub async fn run_with_scenario(
     );
 
     let startup = Instant::now();
-    peers::wait_for_peers(&bus, &robots, timing.startup_wait, &mut shutdown).await?;
+    let peers = peers::wait_for_peers(&bus, &robots, timing.startup_wait, &mut shutdown).await?;
     let startup_wall_s = startup.elapsed().as_secs_f64();
 
     let mut sim = Sim {
@@ -120,6 +120,7 @@ pub async fn run_with_scenario(
         truth_samples: sim.truth_samples,
         encoder_readings: sim.encoder_readings,
         interrupted,
+        agents_on_other_worlds: peers.agents_elsewhere,
     };
     tracing::info!(
         steps = report.steps,

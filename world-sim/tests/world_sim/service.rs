@@ -868,3 +868,44 @@ fn a_scenario_file_in_the_config_is_relative_to_its_folder() {
     std::fs::remove_dir_all(&dir).unwrap();
     std::fs::remove_dir_all(std::path::Path::new(&other).parent().unwrap()).unwrap();
 }
+
+/// A world-sim whose agent joined another world says where the agent is.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_missing_agent_seen_on_another_world_is_named() {
+    let session = open(ZenohArgs::in_process()).await;
+    let elsewhere = bus(&session, "other-world");
+    let _agent = within(
+        "token",
+        elsewhere.declare_alive(Role::Agent, &Id::new(ROBOT).unwrap()),
+    )
+    .await
+    .unwrap();
+    let cfg = WorldSimConfig {
+        startup_wait_s: 0.3,
+        lockstep_timeout_s: 0.02, // nobody commands: do not wait long for it
+        ..config("this-world", 0.08)
+    };
+    let (h, _stop) = spawn_sim(bus(&session, "this-world"), cfg);
+    let report = finish(h).await;
+    assert_eq!(
+        report.agents_on_other_worlds,
+        [("other-world".to_string(), vec![ROBOT.to_string()])].into()
+    );
+
+    // With the agent on its own world there is nothing to name.
+    let here = bus(&session, "w-ok");
+    let _a = within(
+        "token",
+        here.declare_alive(Role::Agent, &Id::new(ROBOT).unwrap()),
+    )
+    .await
+    .unwrap();
+    let cfg = WorldSimConfig {
+        startup_wait_s: 0.3,
+        lockstep_timeout_s: 0.02, // nobody commands: do not wait long for it
+        ..config("w-ok", 0.08)
+    };
+    let (h, _stop) = spawn_sim(here.clone(), cfg);
+    let report = finish(h).await;
+    assert!(report.agents_on_other_worlds.is_empty(), "{report:?}");
+}
