@@ -78,7 +78,7 @@ impl RemoteBenchArgs {
 pub struct EchoArgs {
     #[command(flatten)]
     pub zenoh: ZenohArgs,
-    #[arg(long, default_value = "default")]
+    #[arg(long, default_value = atoc_protocol::DEFAULT_WORLD)]
     pub world: String,
     /// Stop after this many seconds.
     #[arg(long, default_value_t = 600.0)]

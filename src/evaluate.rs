@@ -4,7 +4,7 @@
 //! Three chases of the same scenario and seed:
 //! 1. `fixed`: always N_max (the largest horizon of the model), onboard;
 //! 2. `allocator`: the GP allocator, audited (every horizon also solved each period, so the
-//!    oracle's choice and the regret are known; [`atoc_agent::allocator`]);
+//!    oracle's choice and the regret are known; [`atoc_agent::policy`]);
 //! 3. `oracle` (with `--oracle`): the oracle's choice applied.
 
 use std::path::PathBuf;

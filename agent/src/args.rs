@@ -12,6 +12,13 @@ pub struct AgentOverrides {
     /// Robot id (overrides robot).
     #[arg(long)]
     pub robot: Option<String>,
+    #[command(flatten)]
+    pub policy: PolicyOverrides,
+}
+
+/// The fixed policy's flags, shared by `agent` and `atoc run`.
+#[derive(Debug, Clone, Default, PartialEq, Args)]
+pub struct PolicyOverrides {
     /// onboard | remote | remote_with_fallback (overrides policy.placement).
     #[arg(long)]
     pub placement: Option<PlacementMode>,
@@ -25,6 +32,12 @@ impl AgentOverrides {
         if let Some(r) = &self.robot {
             cfg.robot = r.clone();
         }
+        self.policy.apply(cfg);
+    }
+}
+
+impl PolicyOverrides {
+    pub fn apply(&self, cfg: &mut AgentConfig) {
         if let Some(p) = self.placement {
             cfg.policy.placement = p;
         }

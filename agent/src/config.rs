@@ -28,14 +28,6 @@ impl PlacementMode {
     pub fn is_remote(self) -> bool {
         !matches!(self, PlacementMode::Onboard)
     }
-
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            PlacementMode::Onboard => "onboard",
-            PlacementMode::Remote => "remote",
-            PlacementMode::RemoteWithFallback => "remote_with_fallback",
-        }
-    }
 }
 
 impl std::str::FromStr for PlacementMode {
@@ -107,6 +99,16 @@ pub struct AllocatorConfig {
     /// Also solve every horizon each period and score the choice against the oracle.
     pub audit: bool,
     pub apply: AllocatorApply,
+}
+
+impl AllocatorConfig {
+    /// `weights` checked (by [`AgentConfig::validate`] and by the allocator policy itself).
+    pub(crate) fn validate_weights(&self) -> Result<(), ConfigError> {
+        self.weights.validate().map_err(|e| ConfigError::Invalid {
+            field: "policy.allocator.weights",
+            reason: e.to_string(),
+        })
+    }
 }
 
 impl Default for AllocatorConfig {
@@ -326,14 +328,7 @@ impl AgentConfig {
             });
         }
         if self.policy.kind == PolicyKind::Allocator {
-            self.policy
-                .allocator
-                .weights
-                .validate()
-                .map_err(|e| ConfigError::Invalid {
-                    field: "policy.allocator.weights",
-                    reason: e.to_string(),
-                })?;
+            self.policy.allocator.validate_weights()?;
         }
         self.nmpc.validate().map_err(ConfigError::Nmpc)?;
         if !self.ddr.is_valid() {

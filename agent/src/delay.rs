@@ -88,7 +88,8 @@ impl DelayEstimator {
             .solve_s(horizon, self.modeled.nominal_iterations)
     }
 
-    fn capped(&self, d: f64) -> f64 {
+    /// `d` held to `[0, T_s)`: a command ready at T_s would apply after the next tick.
+    pub(crate) fn capped(&self, d: f64) -> f64 {
         d.clamp(0.0, self.ts_s * (1.0 - 1e-9))
     }
 }

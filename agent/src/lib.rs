@@ -40,7 +40,7 @@ pub mod report;
 pub mod service;
 
 pub use self::core::{AgentCore, Plan, Prepared, Sequence, StepOutput};
-pub use args::AgentOverrides;
+pub use args::{AgentOverrides, PolicyOverrides};
 pub use config::{
     AgentConfig, AllocatorApply, AllocatorConfig, ModeledTiming, PlacementMode, PolicyConfig,
     PolicyKind, TimingMode,

@@ -23,14 +23,6 @@ impl Samples {
         }
     }
 
-    pub fn len(&self) -> usize {
-        self.0.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
-
     /// `(count, mean, p50, p99, max)` scaled by `scale`; `None` when empty.
     pub fn summary(&self, scale: f64) -> Option<(u64, f64, f64, f64, f64)> {
         if self.0.is_empty() {
@@ -136,18 +128,6 @@ impl FallbackCounts {
             FallbackReason::BadReply => &mut self.bad_reply,
             FallbackReason::QueryError => &mut self.query_error,
         } += 1;
-    }
-
-    pub fn get(&self, r: FallbackReason) -> u64 {
-        match r {
-            FallbackReason::NoLiveNode => self.no_live_node,
-            FallbackReason::NoReply => self.no_reply,
-            FallbackReason::Busy => self.busy,
-            FallbackReason::Rejected => self.rejected,
-            FallbackReason::Late => self.late,
-            FallbackReason::BadReply => self.bad_reply,
-            FallbackReason::QueryError => self.query_error,
-        }
     }
 
     pub fn total(&self) -> u64 {

@@ -208,9 +208,7 @@ impl GeneratorConfig {
 
     /// Samples per horizon from Algorithm 3: `round(S · educated_fraction)`.
     pub fn educated_samples(&self) -> u32 {
-        let s = self.samples_per_horizon;
-        let n = (f64::from(s) * self.educated_fraction.clamp(0.0, 1.0)).round();
-        (n as u32).min(s)
+        self.share_of_samples(self.educated_fraction)
     }
 
     /// Samples per horizon from Algorithm 2 (the rest).
@@ -232,8 +230,13 @@ impl GeneratorConfig {
 
     /// Validation samples per horizon the split aims at: `round(S · validation_fraction)`.
     pub fn validation_target(&self) -> u32 {
+        self.share_of_samples(self.validation_fraction)
+    }
+
+    /// `round(S · fraction)` samples per horizon, `fraction` clamped to `[0, 1]`.
+    fn share_of_samples(&self, fraction: f64) -> u32 {
         let s = self.samples_per_horizon;
-        let n = (f64::from(s) * self.validation_fraction.clamp(0.0, 1.0)).round();
+        let n = (f64::from(s) * fraction.clamp(0.0, 1.0)).round();
         (n as u32).min(s)
     }
 }

@@ -117,3 +117,13 @@ where
     closed.map_err(ServeError::Close)?;
     Ok(out)
 }
+
+/// A binary's `main`: [`crate::session::use_default_zenoh_runtime`], then `body` on a
+/// multi-thread tokio runtime (what `#[tokio::main]` builds, which would start its threads
+/// before the layout is set).
+pub fn block_on_main<T, E: From<std::io::Error>>(
+    body: impl Future<Output = Result<T, E>>,
+) -> Result<T, E> {
+    crate::session::use_default_zenoh_runtime();
+    tokio::runtime::Runtime::new()?.block_on(body)
+}

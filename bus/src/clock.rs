@@ -17,11 +17,6 @@ impl MonotonicClock {
             origin: Instant::now(),
         }
     }
-
-    /// The instant this clock counts from.
-    pub fn origin(&self) -> Instant {
-        self.origin
-    }
 }
 
 impl Default for MonotonicClock {

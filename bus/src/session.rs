@@ -19,41 +19,16 @@ pub const ZENOH_RUNTIME_ENV: &str = "ZENOH_RUNTIME";
 pub const DEFAULT_ZENOH_RUNTIME: &str =
     "(rx: (worker_threads: 1), net: (handover: rx), app: (handover: rx), acc: (handover: rx))";
 
-/// What [`use_default_zenoh_runtime`] did.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ZenohRuntime {
-    /// [`DEFAULT_ZENOH_RUNTIME`] was set.
-    Default,
-    /// The environment already named a layout (kept).
-    FromEnv(String),
-    /// Not set: the process already runs other threads (or they cannot be counted), so
-    /// changing the environment would not be sound; zenoh's own default applies.
-    Unchanged,
-}
-
 /// Sets [`ZENOH_RUNTIME_ENV`] to [`DEFAULT_ZENOH_RUNTIME`] unless it is set. Call first thing
 /// in `main`, before any thread starts (a tokio runtime included): the environment is only
-/// changed while the process has a single thread.
-pub fn use_default_zenoh_runtime() -> ZenohRuntime {
-    if let Some(v) = std::env::var_os(ZENOH_RUNTIME_ENV) {
-        return ZenohRuntime::FromEnv(v.to_string_lossy().into_owned());
-    }
-    if thread_count() != Some(1) {
-        return ZenohRuntime::Unchanged;
+/// changed while the process has a single thread; otherwise zenoh's own default applies.
+pub fn use_default_zenoh_runtime() {
+    if std::env::var_os(ZENOH_RUNTIME_ENV).is_some() || thread_count() != Some(1) {
+        return;
     }
     // SAFETY: this process has one thread (counted just above, and only this thread can start
     // another), so nothing reads or writes the environment concurrently.
     unsafe { std::env::set_var(ZENOH_RUNTIME_ENV, DEFAULT_ZENOH_RUNTIME) };
-    ZenohRuntime::Default
-}
-
-/// A binary's `main`: [`use_default_zenoh_runtime`], then `body` on a multi-thread tokio
-/// runtime (what `#[tokio::main]` builds, which would start its threads too early).
-pub fn block_on_main<T, E: From<std::io::Error>>(
-    body: impl std::future::Future<Output = Result<T, E>>,
-) -> Result<T, E> {
-    use_default_zenoh_runtime();
-    tokio::runtime::Runtime::new()?.block_on(body)
 }
 
 /// Threads of this process, where the OS tells (Linux).

@@ -91,6 +91,10 @@ fn echo_key() -> String {
     format!("atoc/{WORLD}/bench/echo")
 }
 
+/// The problem of [`ComputeNodeConfig::default`], hashed once rather than per request.
+static PROBLEM: std::sync::LazyLock<u64> =
+    std::sync::LazyLock::new(|| ComputeNodeConfig::default().problem_fingerprint());
+
 fn request(id: u64, horizon: u16, warm: Option<Vec<f64>>) -> SolveRequest {
     SolveRequest {
         request_id: id,
@@ -101,7 +105,7 @@ fn request(id: u64, horizon: u16, warm: Option<Vec<f64>>) -> SolveRequest {
         target: [-0.5, 0.2, 3.0, 0.2, 0.1], // behind the robot: a few iterations
         warm_start: warm,
         deadline_ns: 1_000_000_000,
-        problem: ComputeNodeConfig::default().problem_fingerprint(),
+        problem: *PROBLEM,
     }
 }
 
@@ -597,7 +601,7 @@ impl Setup {
 
 fn main() -> anyhow::Result<()> {
     // The services' zenoh thread layout unless ZENOH_RUNTIME is set (children inherit it).
-    atoc_bus::session::block_on_main(run_main())
+    atoc_bus::binary::block_on_main(run_main())
 }
 
 async fn run_main() -> anyhow::Result<()> {

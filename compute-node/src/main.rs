@@ -17,7 +17,7 @@ struct Cli {
 }
 
 fn main() -> anyhow::Result<()> {
-    atoc_bus::session::block_on_main(serve())
+    atoc_bus::binary::block_on_main(serve())
 }
 
 async fn serve() -> anyhow::Result<()> {

@@ -10,7 +10,7 @@ use crate::config::{HessianMode, NmpcConfig, NmpcWeights};
 
 /// Everything that decides a solve's result besides the request itself.
 #[derive(Serialize)]
-struct Problem<'a> {
+struct ProblemIdentity<'a> {
     weights: &'a NmpcWeights,
     omega_min_radps: f64,
     omega_max_radps: f64,
@@ -33,7 +33,7 @@ impl NmpcConfig {
     /// its JSON text (floats print in their shortest exact form, so equal values give equal
     /// text on every platform).
     pub fn problem_fingerprint(&self, ddr: &DdrParams) -> u64 {
-        let p = Problem {
+        let p = ProblemIdentity {
             weights: &self.weights,
             omega_min_radps: self.omega_min_radps,
             omega_max_radps: self.omega_max_radps,

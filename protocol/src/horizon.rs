@@ -1,7 +1,6 @@
 //! The prediction horizon N, one type from the allocator's choice to the worker's solver.
 
 use std::fmt;
-use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
@@ -67,15 +66,5 @@ impl From<Horizon> for usize {
 impl fmt::Display for Horizon {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         self.0.fmt(f)
-    }
-}
-
-impl FromStr for Horizon {
-    type Err = HorizonError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let n: u64 = s.trim().parse().map_err(|_| HorizonError(0))?;
-        usize::try_from(n)
-            .map_err(|_| HorizonError(n))
-            .and_then(Self::try_from)
     }
 }

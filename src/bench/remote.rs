@@ -23,6 +23,7 @@
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::LazyLock;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail, ensure};
@@ -218,13 +219,6 @@ fn free_port() -> Result<u16> {
         .port())
 }
 
-/// The executable `name` next to the running one.
-pub fn sibling_binary(name: &str) -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("locating the running executable")?;
-    let dir = exe.parent().context("the executable has no directory")?;
-    Ok(dir.join(name))
-}
-
 fn zenoh_set_args(set: &[String]) -> Vec<String> {
     set.iter()
         .flat_map(|kv| ["--zenoh-set".to_string(), kv.clone()])
@@ -235,13 +229,12 @@ fn echo_key(world: &str) -> String {
     format!("atoc/{world}/bench/echo")
 }
 
+/// The problem a `compute-node` started without a config solves (hashed once, not per request).
+static NODE_PROBLEM: LazyLock<u64> =
+    LazyLock::new(|| atoc_compute_node::ComputeNodeConfig::default().problem_fingerprint());
+
 /// A solve request like the agent's: the robot at rest, the target behind it and moving a
 /// little from one request to the next, so that a warm start still takes iterations.
-/// The problem a `compute-node` started without a config solves.
-fn node_problem() -> u64 {
-    atoc_compute_node::ComputeNodeConfig::default().problem_fingerprint()
-}
-
 fn solve_request(
     id: u64,
     horizon: Horizon,
@@ -264,7 +257,7 @@ fn solve_request(
         ],
         warm_start: warm,
         deadline_ns: u64::try_from(deadline.as_nanos()).unwrap_or(u64::MAX),
-        problem: node_problem(),
+        problem: *NODE_PROBLEM,
     }
 }
 

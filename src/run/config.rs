@@ -44,8 +44,8 @@ impl RunConfig {
 
     /// One NMPC problem: the compute node solves the agent's (`[agent.nmpc]` weights, bounds,
     /// tolerance, iteration limit, T_s, and `[agent.ddr]`); of its own `[compute_node.nmpc]`
-    /// it keeps only its capacity, `max_horizon` and `max_time_s`. Applied when loading, so a
-    /// remote solve is never refused for a problem mismatch inside one run.
+    /// it keeps only its capacity, `max_horizon` and `max_time_s`. [`crate::run::run_chase`]
+    /// applies it, so a remote solve is never refused for a problem mismatch inside one run.
     pub fn with_one_problem(mut self) -> Self {
         let node = &mut self.compute_node;
         node.nmpc = atoc_nmpc::NmpcConfig {

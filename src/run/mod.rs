@@ -59,12 +59,9 @@ pub struct RunArgs {
     /// Score the allocator against the oracle each period (solves every horizon too).
     #[arg(long)]
     pub audit: bool,
-    /// Horizon N of the fixed policy.
-    #[arg(long)]
-    pub horizon: Option<usize>,
-    /// Where to solve: onboard, remote, remote_with_fallback.
-    #[arg(long)]
-    pub placement: Option<String>,
+    /// The agent's `--horizon` and `--placement` (onboard, remote, remote_with_fallback).
+    #[command(flatten)]
+    pub agent: atoc_agent::PolicyOverrides,
     /// Wire format on the in-process bus.
     #[arg(long, default_value = "postcard")]
     pub format: WireFormat,
@@ -72,8 +69,7 @@ pub struct RunArgs {
 
 /// The run configuration in `path`, or the built-in one.
 pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
-    let cfg: RunConfig = atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?;
-    Ok(cfg.with_one_problem())
+    Ok(atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?)
 }
 
 /// Merge the command-line overrides into the configuration.
@@ -97,15 +93,7 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     if args.audit {
         cfg.agent.policy.allocator.audit = true;
     }
-    if let Some(n) = args.horizon {
-        cfg.agent.policy.horizon = n;
-    }
-    if let Some(p) = &args.placement {
-        cfg.agent.policy.placement = serde_json::from_value(serde_json::Value::String(p.clone()))
-            .with_context(|| {
-            format!("placement {p:?}: expected onboard, remote or remote_with_fallback")
-        })?;
-    }
+    args.agent.apply(&mut cfg.agent);
     if let Some(d) = args.chase.duration_s {
         cfg.world_sim.duration_s = Some(d);
     }
@@ -121,6 +109,7 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 
 /// Run the chase described by `cfg` to its end and return the summary.
 pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<RunSummary> {
+    let cfg = cfg.with_one_problem();
     // Built before anything runs, so a bad model file fails the run at once.
     let mut policies = Vec::new();
     for a in cfg.agents() {

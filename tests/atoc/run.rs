@@ -101,7 +101,7 @@ fn the_compute_node_solves_the_agents_problem() {
         raw.agent.nmpc.problem_fingerprint(&raw.agent.ddr),
         "the shipped file gives the node no weights of its own"
     );
-    let cfg = atoc::run::load_config(None).unwrap();
+    let cfg = raw.clone().with_one_problem();
     assert_eq!(
         cfg.compute_node.problem_fingerprint(),
         cfg.agent.nmpc.problem_fingerprint(&cfg.agent.ddr)

@@ -20,7 +20,7 @@ struct Cli {
 }
 
 fn main() -> Result<()> {
-    atoc_bus::session::block_on_main(serve())
+    atoc_bus::binary::block_on_main(serve())
 }
 
 async fn serve() -> Result<()> {

@@ -27,11 +27,17 @@ pub(crate) struct DecisionMeta {
 
 /// `"<remote>; <what>"`, either alone, or `None`.
 pub(crate) fn join_reasons(remote: Option<String>, what: Option<&str>) -> Option<String> {
-    match (remote, what) {
-        (Some(r), Some(w)) => Some(format!("{r}; {w}")),
-        (Some(r), None) => Some(r),
-        (None, Some(w)) => Some(w.to_string()),
-        (None, None) => None,
+    match what {
+        Some(w) => Some(then(remote, w)),
+        None => remote,
+    }
+}
+
+/// `"<first>; <what>"`, or `what` alone.
+fn then(first: Option<String>, what: &str) -> String {
+    match first {
+        Some(r) => format!("{r}; {what}"),
+        None => what.to_string(),
     }
 }
 
@@ -80,13 +86,7 @@ impl Emitted {
                 actual_time_s,
                 reason,
             },
-            None => Self::zero(
-                actual_time_s,
-                match reason {
-                    Some(r) => format!("{r}; nothing to hold"),
-                    None => "nothing to hold".into(),
-                },
-            ),
+            None => Self::zero(actual_time_s, then(reason, "nothing to hold")),
         }
     }
 

@@ -33,8 +33,8 @@ use atoc_control::time::s_to_ns;
 use atoc_control::{DdrModel, DdrState};
 use atoc_nmpc::{Clock, NmpcSolver, NoClock, TargetState, WarmStart};
 use atoc_protocol::{
-    CameraUav, CameraUgv, ClockTick, Decision, DecisionCounters, EncoderReading, Horizon, Id,
-    Placement, SolveRequest, WheelCmd,
+    CameraUav, CameraUgv, ClockTick, Decision, EncoderReading, Horizon, Id, Placement,
+    SolveRequest, WheelCmd,
 };
 
 use crate::config::{AgentConfig, PlacementMode};
@@ -62,6 +62,8 @@ pub struct AgentCore {
     cfg: AgentConfig,
     inputs: Inputs,
     ts_ns: u64,
+    /// `remote_deadline_s`, as every remote request carries it.
+    remote_deadline_ns: u64,
     max_horizon: Horizon,
     /// The fingerprint every remote request carries: a node solves this problem or refuses.
     problem: u64,
@@ -94,6 +96,7 @@ impl AgentCore {
         tally.report.robot = robot.to_string();
         Ok(Self {
             ts_ns: s_to_ns(cfg.ts_s),
+            remote_deadline_ns: s_to_ns(cfg.remote_deadline_s),
             problem: cfg.nmpc.problem_fingerprint(&cfg.ddr),
             delays: DelayEstimator::new(&cfg),
             timing: TimingModel::new(&cfg),
@@ -111,38 +114,13 @@ impl AgentCore {
         })
     }
 
-    /// The fingerprint of the problem this agent solves (and asks nodes to solve).
-    pub fn problem_fingerprint(&self) -> u64 {
-        self.problem
-    }
-
-    pub fn config(&self) -> &AgentConfig {
-        &self.cfg
-    }
-
     pub fn robot(&self) -> &Id {
         &self.inputs.robot
-    }
-
-    pub fn estimator(&self) -> &Estimator {
-        &self.inputs.est
-    }
-
-    pub fn model(&self) -> &DdrModel {
-        &self.model
-    }
-
-    pub fn delays(&self) -> &DelayEstimator {
-        &self.delays
     }
 
     /// The last optimal sequence (held when a fresh one misses its deadline).
     pub fn sequence(&self) -> Option<&Sequence> {
         self.sequence.as_ref()
-    }
-
-    pub fn counters(&self) -> &DecisionCounters {
-        &self.tally.counters
     }
 
     // ---- inputs -------------------------------------------------------------------------
@@ -281,7 +259,7 @@ impl AgentCore {
             state: plan.predicted_state.into(),
             target: plan.predicted_target.to_array(),
             warm_start: plan.warm_start.clone(),
-            deadline_ns: s_to_ns(self.cfg.remote_deadline_s),
+            deadline_ns: self.remote_deadline_ns,
             problem: self.problem,
         })
     }
@@ -327,15 +305,16 @@ impl AgentCore {
             PlacementMode::RemoteWithFallback if solution.is_none() => {
                 fallback = true;
                 self.tally.counters.fallback_onboard += 1;
-                let d = lost_s + self.delays.expected_onboard_s(n);
-                let d = d.min(self.cfg.ts_s * (1.0 - 1e-9));
+                let d = self
+                    .delays
+                    .capped(lost_s + self.delays.expected_onboard_s(n));
                 let (x, tg) = self.predict(&plan.state, &plan.target, t_k, d);
                 solution = self.solve_onboard(&x, &tg, n, warm, lost_s, clock);
             }
             _ => {}
         }
         if let Some(r) = reason {
-            self.tally.report.fallbacks.add(r);
+            self.tally.fallback(r);
         }
         let meta = DecisionMeta {
             horizon: n,
@@ -344,29 +323,18 @@ impl AgentCore {
             predictions: plan.predictions,
         };
         let why = reason.map(|r| format!("remote {r}"));
-        let emitted = match solution {
+        let emitted = match &solution {
             Some(s) if s.total_s < self.cfg.ts_s => {
                 if s.placement != Placement::Onboard {
                     self.tally.counters.remote_fresh += 1;
                 }
                 let delay_ns = s_to_ns(s.total_s).min(self.ts_ns.saturating_sub(1));
-                let e = Emitted::fresh(&s, fallback, delay_ns, why);
-                self.sequence = Some(Sequence {
-                    inputs: s.inputs,
-                    origin_ns: t_k,
-                });
-                e
+                Emitted::fresh(s, fallback, delay_ns, why)
             }
             Some(s) => {
                 self.tally.report.missed_deadlines += 1;
                 let late = Some("solution late (after the next tick)");
-                let held = self.hold(t_k, s.total_s, late, why);
-                // The late solution is still the newest plan: hold it from now on.
-                self.sequence = Some(Sequence {
-                    inputs: s.inputs,
-                    origin_ns: t_k,
-                });
-                held
+                self.hold(t_k, s.total_s, late, why)
             }
             None => {
                 let what = match plan.placement {
@@ -376,6 +344,14 @@ impl AgentCore {
                 self.hold(t_k, lost_s, what, why)
             }
         };
+        // A solution, in time or late, is the newest plan: it is held from now on (a late one
+        // only after this period's hold above).
+        if let Some(s) = solution {
+            self.sequence = Some(Sequence {
+                inputs: s.inputs,
+                origin_ns: t_k,
+            });
+        }
         self.emit(t_k, emitted, Some(meta))
     }
 

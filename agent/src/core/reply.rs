@@ -21,7 +21,8 @@ pub(crate) struct RemoteResult {
     pub solution: Option<FreshSolution>,
 }
 
-/// Judges a remote attempt against its plan, counting it and recording its delay.
+/// Judges a remote attempt against its plan, counting it and recording its delay (its
+/// [`FallbackReason`] is counted by [`Tally::fallback`]).
 pub(crate) struct RemoteJudge<'a> {
     pub timing: TimingModel,
     pub deadline_s: f64,
@@ -39,7 +40,6 @@ impl RemoteJudge<'_> {
                 };
             }
             RemoteAttempt::NoReply { node, waited_s } => {
-                self.tally.counters.remote_no_reply += 1;
                 let lost = self.timing.lost_s(waited_s, false, self.deadline_s);
                 (node, Some(FallbackReason::NoReply), lost, None)
             }
@@ -100,7 +100,6 @@ impl RemoteJudge<'_> {
                     timing.remote_s(round_trip_s, status.solve_time_s, n, status.iterations);
                 self.delays.record_remote(n, total);
                 if total > self.deadline_s {
-                    self.tally.counters.remote_late += 1;
                     let lost = timing.lost_s(round_trip_s, false, self.deadline_s);
                     return (Some(FallbackReason::Late), lost, None);
                 }
@@ -112,12 +111,8 @@ impl RemoteJudge<'_> {
                 };
                 (None, 0.0, Some(solution))
             }
-            SolveOutcome::Busy { .. } => {
-                self.tally.counters.remote_busy += 1;
-                (Some(FallbackReason::Busy), lost_answered, None)
-            }
+            SolveOutcome::Busy { .. } => (Some(FallbackReason::Busy), lost_answered, None),
             SolveOutcome::Rejected { reason } => {
-                self.tally.counters.remote_rejected += 1;
                 tracing::warn!(%node, %reason, "solve request rejected");
                 (Some(FallbackReason::Rejected), lost_answered, None)
             }

@@ -3,6 +3,7 @@
 
 use atoc_protocol::DecisionCounters;
 
+use crate::remote::FallbackReason;
 use crate::report::{AgentReport, OverheadStats, Samples, TimesByHorizon};
 
 #[derive(Debug, Clone, Default)]
@@ -17,6 +18,20 @@ pub(crate) struct Tally {
 }
 
 impl Tally {
+    /// A planned remote solve not used: counted by reason, and in the decision counter the
+    /// reason has one.
+    pub fn fallback(&mut self, r: FallbackReason) {
+        self.report.fallbacks.add(r);
+        let c = &mut self.counters;
+        match r {
+            FallbackReason::NoReply => c.remote_no_reply += 1,
+            FallbackReason::Busy => c.remote_busy += 1,
+            FallbackReason::Rejected => c.remote_rejected += 1,
+            FallbackReason::Late => c.remote_late += 1,
+            FallbackReason::NoLiveNode | FallbackReason::BadReply | FallbackReason::QueryError => {}
+        }
+    }
+
     /// The report so far, without the policy's part.
     pub fn report(&self) -> AgentReport {
         let mut r = self.report.clone();

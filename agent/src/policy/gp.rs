@@ -52,10 +52,7 @@ impl AllocatorPolicy {
     /// problem (NMPC settings, robot, CPU factor), or its predictions mean nothing here.
     pub fn new(model: AllocatorModel, cfg: &AgentConfig) -> Result<Self, ConfigError> {
         let a: &AllocatorConfig = &cfg.policy.allocator;
-        a.weights.validate().map_err(|e| ConfigError::Invalid {
-            field: "policy.allocator.weights",
-            reason: e.to_string(),
-        })?;
+        a.validate_weights()?;
         let meta = &model.meta;
         if meta.nmpc != cfg.nmpc {
             return Err(invalid_model(

@@ -1,7 +1,10 @@
 //! The agent's TOML: the example in deploy/config, defaults, refusals; the command line's
 //! overrides over it.
 
-use atoc_agent::{AgentConfig, AgentError, AgentOverrides, ConfigError, PlacementMode, TimingMode};
+use atoc_agent::{
+    AgentConfig, AgentError, AgentOverrides, ConfigError, PlacementMode, PolicyOverrides,
+    TimingMode,
+};
 use atoc_bus::{ConfigFileError, ServiceArgs, ZenohArgs};
 use atoc_protocol::{ClockMode, WireFormat};
 use clap::Parser;
@@ -133,8 +136,10 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
     // Overrides win over it; what they leave alone stays the file's.
     let overrides = AgentOverrides {
         robot: Some("ugv-9".into()),
-        placement: None,
-        horizon: Some(20),
+        policy: PolicyOverrides {
+            placement: None,
+            horizon: Some(20),
+        },
     };
     let cfg = AgentConfig::resolve(&args, &overrides).unwrap();
     assert_eq!(
@@ -143,7 +148,10 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
     );
     // Without a file: the defaults, overridden.
     let overrides = AgentOverrides {
-        placement: Some(PlacementMode::RemoteWithFallback),
+        policy: PolicyOverrides {
+            placement: Some(PlacementMode::RemoteWithFallback),
+            ..PolicyOverrides::default()
+        },
         ..AgentOverrides::default()
     };
     let cfg = AgentConfig::resolve(&service_args(None), &overrides).unwrap();
@@ -153,7 +161,10 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
     // An override the config refuses is refused with its field named.
     for bad in [0, 201] {
         let overrides = AgentOverrides {
-            horizon: Some(bad),
+            policy: PolicyOverrides {
+                horizon: Some(bad),
+                ..PolicyOverrides::default()
+            },
             ..AgentOverrides::default()
         };
         let err = AgentConfig::resolve(&args, &overrides).unwrap_err();
@@ -221,7 +232,7 @@ fn the_override_flags_parse() {
     .unwrap()
     .overrides;
     assert_eq!(
-        (o.robot.as_deref(), o.placement, o.horizon),
+        (o.robot.as_deref(), o.policy.placement, o.policy.horizon),
         (
             Some("r2"),
             Some(PlacementMode::RemoteWithFallback),
@@ -231,6 +242,6 @@ fn the_override_flags_parse() {
     let o = Cli::try_parse_from(["agent", "--placement", "local"])
         .unwrap()
         .overrides;
-    assert_eq!(o.placement, Some(PlacementMode::Onboard));
+    assert_eq!(o.policy.placement, Some(PlacementMode::Onboard));
     assert!(Cli::try_parse_from(["agent", "--placement", "cloud"]).is_err());
 }

@@ -97,23 +97,13 @@ impl GenerationPlan<'_, '_> {
                 shift_warm_start(&sol, &mut warm);
                 WarmStart::Sequence(&warm)
             };
-            let mut status = solver.solve_into(&x, &target, n, ws, ctx.clock, &mut sol)?;
-            for _ in 1..self.cfg.timing_repeats {
-                let ws = if k == 0 {
-                    WarmStart::Cold
-                } else {
-                    WarmStart::Sequence(&warm)
-                };
-                let again = solver.solve_into(&x, &target, n, ws, ctx.clock, &mut sol)?;
-                status.solve_time_s = status.solve_time_s.min(again.solve_time_s);
-            }
             let at = Where {
                 group: episode,
                 generator: Generator::Random,
                 horizon,
                 step: k,
             };
-            out.push(self.sample(at, &x, &target, &sol, &status));
+            out.push(self.solve_sample(solver, at, &x, &target, ws, &mut sol)?);
             if k + 1 < steps {
                 x = self
                     .model

@@ -8,7 +8,7 @@ use crate::dataset::{Generator, Sample};
 use crate::error::AllocatorError;
 
 use super::plan::{GenerationPlan, Where};
-use super::sampling::{TAG_EDUCATED, balancing_currents_a, normal, stream};
+use super::sampling::{TAG_EDUCATED, balancing_currents_a, perturbed, stream};
 
 /// Algorithm 3's nominal state at a target point:
 /// `[x_t, y_t, θ_t, i_rt, ω_rt, 0, i_lt, ω_lt, 0]`, `ω_·t` from uni2DDR of `(v_t, ω_t)` and
@@ -70,35 +70,26 @@ impl GenerationPlan<'_, '_> {
         let ti = educated_point_index(point, self.points, ctx.trajectory.len());
         let target = ctx.trajectory[ti];
         let nominal = educated_nominal(&ctx.ddr, &target);
-        let sd = cfg.educated.sigma;
         let warms = self.pace_inputs(&nominal);
         let mut rng = stream(cfg.seed, TAG_EDUCATED, u64::from(point));
+        let mut sol = Vec::new();
         let mut out = Vec::with_capacity(count as usize * cfg.horizons.len());
         for j in 0..count {
-            let mut xi = nominal;
-            for (v, s) in xi.iter_mut().zip(sd) {
-                *v += s * normal(&mut rng);
-            }
-            let x = DdrState::from(xi);
+            let x = DdrState::from(perturbed(nominal, &cfg.educated.sigma, &mut rng));
             for (&horizon, warm) in cfg.horizons.iter().zip(&warms) {
                 let ws = if cfg.educated.warm_from_target {
                     WarmStart::Sequence(warm)
                 } else {
                     WarmStart::Cold
                 };
-                let mut sol = solver.solve(&x, &target, usize::from(horizon), ws, ctx.clock)?;
-                for _ in 1..self.cfg.timing_repeats {
-                    let again = solver.solve(&x, &target, usize::from(horizon), ws, ctx.clock)?;
-                    sol.status.solve_time_s =
-                        sol.status.solve_time_s.min(again.status.solve_time_s);
-                }
                 let at = Where {
                     group,
                     generator: Generator::Educated,
                     horizon,
                     step: j,
                 };
-                out.push(self.sample(at, &x, &target, &sol.inputs, &sol.status));
+                sol.resize(warm.len(), 0.0);
+                out.push(self.solve_sample(solver, at, &x, &target, ws, &mut sol)?);
             }
         }
         Ok(out)

@@ -9,7 +9,7 @@ use crate::error::AllocatorError;
 
 use super::algorithm3::{educated_nominal, educated_point_index};
 use super::plan::{GenerationPlan, Where};
-use super::sampling::{TAG_EDUCATED, normal, stream};
+use super::sampling::{TAG_EDUCATED, perturbed, stream};
 
 impl GenerationPlan<'_, '_> {
     /// Algorithm 3 in closed loop
@@ -25,21 +25,14 @@ impl GenerationPlan<'_, '_> {
         let ti = educated_point_index(point, self.points, ctx.trajectory.len());
         let nominal = educated_nominal(&ctx.ddr, &ctx.trajectory[ti]);
         let mut rng = stream(cfg.seed, TAG_EDUCATED, u64::from(point));
-        let mut xi = nominal;
-        for (v, s) in xi.iter_mut().zip(cfg.educated.sigma) {
-            *v += s * normal(&mut rng);
-        }
-        let mut x = DdrState::from(xi);
+        let mut x = DdrState::from(perturbed(nominal, &cfg.educated.sigma, &mut rng));
         // Per horizon: the last solution (the next warm start once shifted).
         let mut sols = self.pace_inputs(&nominal);
         let mut warm = Vec::new();
         let mut out = Vec::with_capacity(count as usize * cfg.horizons.len());
         for j in 0..count {
             let truth = ctx.trajectory[(ti + j as usize).min(ctx.trajectory.len() - 1)];
-            let mut seen = truth.to_array();
-            for (v, s) in seen.iter_mut().zip(cfg.educated.target_sigma) {
-                *v += s * normal(&mut rng);
-            }
+            let seen = perturbed(truth.to_array(), &cfg.educated.target_sigma, &mut rng);
             let target = TargetState::from_array(seen);
             for (&horizon, sol) in cfg.horizons.iter().zip(sols.iter_mut()) {
                 warm.resize(sol.len(), 0.0);
@@ -48,24 +41,18 @@ impl GenerationPlan<'_, '_> {
                 } else {
                     shift_warm_start(sol, &mut warm);
                 }
-                let n = usize::from(horizon);
                 let ws = if j == 0 && !cfg.educated.warm_from_target {
                     WarmStart::Cold
                 } else {
                     WarmStart::Sequence(&warm)
                 };
-                let mut status = solver.solve_into(&x, &target, n, ws, ctx.clock, sol)?;
-                for _ in 1..cfg.timing_repeats {
-                    let again = solver.solve_into(&x, &target, n, ws, ctx.clock, sol)?;
-                    status.solve_time_s = status.solve_time_s.min(again.solve_time_s);
-                }
                 let at = Where {
                     group,
                     generator: Generator::ClosedLoop,
                     horizon,
                     step: j,
                 };
-                out.push(self.sample(at, &x, &target, sol, &status));
+                out.push(self.solve_sample(solver, at, &x, &target, ws, sol)?);
             }
             let driver = (rng.random::<u64>() % cfg.horizons.len() as u64) as usize;
             let u = &sols[driver];

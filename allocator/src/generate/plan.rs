@@ -2,7 +2,7 @@
 //! becomes.
 
 use atoc_control::{DdrModel, DdrState};
-use atoc_nmpc::{ExitReason, NmpcSolver, SolveStatus, TargetState};
+use atoc_nmpc::{ExitReason, NmpcSolver, SolveStatus, TargetState, WarmStart};
 
 use crate::dataset::{Generator, Sample, Split};
 use crate::error::AllocatorError;
@@ -39,7 +39,27 @@ pub(super) struct GenerationPlan<'c, 'a> {
 }
 
 impl GenerationPlan<'_, '_> {
-    pub(super) fn sample(
+    /// Solves at `at.horizon` into `out` (2N values), `timing_repeats` times from the same
+    /// start keeping the shortest time (the solutions are identical), and makes the sample.
+    pub(super) fn solve_sample(
+        &self,
+        solver: &mut NmpcSolver,
+        at: Where,
+        state: &DdrState,
+        target: &TargetState,
+        warm: WarmStart<'_>,
+        out: &mut [f64],
+    ) -> Result<Sample, AllocatorError> {
+        let (n, clock) = (usize::from(at.horizon), self.ctx.clock);
+        let mut status = solver.solve_into(state, target, n, warm, clock, out)?;
+        for _ in 1..self.cfg.timing_repeats {
+            let again = solver.solve_into(state, target, n, warm, clock, out)?;
+            status.solve_time_s = status.solve_time_s.min(again.solve_time_s);
+        }
+        Ok(self.sample(at, state, target, out, &status))
+    }
+
+    fn sample(
         &self,
         at: Where,
         state: &DdrState,

@@ -30,6 +30,18 @@ pub(super) fn normal(rng: &mut ChaCha8Rng) -> f64 {
     rng.sample::<f64, _>(StandardNormal)
 }
 
+/// `mean + N(0, diag(sigma²))`, one standard normal per element in order.
+pub(super) fn perturbed<const N: usize>(
+    mut mean: [f64; N],
+    sigma: &[f64; N],
+    rng: &mut ChaCha8Rng,
+) -> [f64; N] {
+    for (v, s) in mean.iter_mut().zip(sigma) {
+        *v += s * normal(rng);
+    }
+    mean
+}
+
 /// The friction-balancing currents 7.1.8, `i = ω b/KΦ`, right and left.
 pub fn balancing_currents_a(ddr: &DdrParams, omega_r_radps: f64, omega_l_radps: f64) -> [f64; 2] {
     [

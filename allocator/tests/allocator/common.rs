@@ -1,5 +1,4 @@
 //! Fixtures shared by the allocator's tests.
-#![allow(dead_code)] // each test binary uses its own subset
 
 use std::time::Instant;
 

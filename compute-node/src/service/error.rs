@@ -1,7 +1,6 @@
 //! Errors of the compute-node service.
 
 use atoc_bus::BusError;
-use atoc_control::ModelError;
 use atoc_nmpc::NmpcError;
 use thiserror::Error;
 
@@ -20,8 +19,6 @@ pub enum ServiceError {
     Camera(#[from] CameraError),
     #[error("nmpc: {0}")]
     Nmpc(#[from] NmpcError),
-    #[error("ddr model: {0}")]
-    Model(#[from] ModelError),
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error("zenoh: {0}")]

@@ -7,7 +7,7 @@ use crate::scaler::Standardizer;
 use crate::simd::{self, Isa};
 
 use super::format::{
-    FitReport, MODEL_VERSION, ModelData, ModelKind, VarianceData, check_version, validate,
+    FitReport, ModelData, ModelKind, VarianceData, check_supported, check_version, validate,
 };
 
 /// Derived, not serialized: SoA scaled points and folded weights.
@@ -110,8 +110,8 @@ impl GpModel {
         serde_json::to_vec(&self.data).expect("model data serializes")
     }
 
-    /// Reads bytes from [`Self::to_bytes`]: a version other than [`MODEL_VERSION`] or an
-    /// inconsistent model is a typed error.
+    /// Reads bytes from [`Self::to_bytes`]: a version other than
+    /// [`MODEL_VERSION`](crate::MODEL_VERSION) or an inconsistent model is a typed error.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, GpError> {
         check_version(bytes)?;
         let data: ModelData =
@@ -124,12 +124,7 @@ impl GpModel {
     }
 
     pub(crate) fn from_data(data: ModelData) -> Result<Self, GpError> {
-        if data.version != MODEL_VERSION {
-            return Err(GpError::UnsupportedVersion {
-                found: data.version,
-                supported: MODEL_VERSION,
-            });
-        }
+        check_supported(data.version)?;
         validate(&data)?;
         let d = data.dim;
         let inv_l = data.hyperparams.inverse_length_scales();

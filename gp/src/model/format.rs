@@ -86,9 +86,14 @@ struct VersionProbe {
 pub(super) fn check_version(bytes: &[u8]) -> Result<(), GpError> {
     let probe: VersionProbe =
         serde_json::from_slice(bytes).map_err(|e| GpError::Decode(e.to_string()))?;
-    if probe.version != MODEL_VERSION {
+    check_supported(probe.version)
+}
+
+/// Errors if `found` is not [`MODEL_VERSION`].
+pub(super) fn check_supported(found: u32) -> Result<(), GpError> {
+    if found != MODEL_VERSION {
         return Err(GpError::UnsupportedVersion {
-            found: probe.version,
+            found,
             supported: MODEL_VERSION,
         });
     }

@@ -97,8 +97,8 @@ fn build(
         solver_rel_residual: 0.0,
         jitter: 0.0,
     };
-    let dtc_variance = |ny: &Nystrom, zi: &[f64], m: usize| VarianceData::Dtc {
-        inducing: soa_to_rows_unscaled(zi, m, d, &inv_l),
+    let dtc_variance = |ny: &Nystrom, inducing: Vec<f64>| VarianceData::Dtc {
+        inducing,
         chol_kmm: pack_lower(ny.l_m.as_ref()),
         chol_a: pack_lower(ny.l_a.as_ref()),
     };
@@ -158,7 +158,9 @@ fn build(
             let res = solve(&op, &ny, y, rel_tol, max_iter);
             report.solver_iterations = res.iterations;
             report.solver_rel_residual = res.rel_residual;
-            let variance = cfg.variance.then(|| dtc_variance(&ny, &zi, m));
+            let variance = cfg
+                .variance
+                .then(|| dtc_variance(&ny, soa_to_rows_unscaled(&zi, m, d, &inv_l)));
             (ModelKind::Iterative, xs.to_vec(), res.x, variance)
         }
         Solver::Sparse {
@@ -168,8 +170,9 @@ fn build(
             let (m, zi, ny) = nystrom(inducing, selection)?;
             report.jitter = ny.jitter;
             let w = ny.dtc_weights(y);
-            let variance = cfg.variance.then(|| dtc_variance(&ny, &zi, m));
+            // The inducing points are the basis: one row-major copy serves both.
             let basis = soa_to_rows_unscaled(&zi, m, d, &inv_l);
+            let variance = cfg.variance.then(|| dtc_variance(&ny, basis.clone()));
             (ModelKind::Sparse, basis, w, variance)
         }
     };

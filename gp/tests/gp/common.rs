@@ -1,5 +1,4 @@
 //! Shared generators for the integration tests (seeded, small).
-#![allow(dead_code)]
 
 use atoc_gp::{FitConfig, GpConfig, Hyperparams, InducingSelection, Solver};
 use faer::{Mat, Side};

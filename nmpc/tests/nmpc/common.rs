@@ -1,5 +1,4 @@
 //! Shared helpers for the integration tests: seeded random instances.
-#![allow(dead_code)]
 
 use atoc_nmpc::{DdrState, TargetState};
 use rand::{Rng, SeedableRng};

@@ -75,8 +75,8 @@ impl Scenario {
 /// A scenario by built-in name, else by TOML file path (a relative path is from the working
 /// directory; [`resolve_relative`] rebases one written in a file).
 pub fn load_scenario(spec: &str) -> Result<Scenario, ScenarioError> {
-    if builtin::toml(spec).is_some() {
-        return Scenario::builtin(spec);
+    if let Some(text) = builtin::toml(spec) {
+        return Scenario::from_toml_str(text);
     }
     let path = Path::new(spec);
     if !path.is_file() {
