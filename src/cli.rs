@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+use crate::health_cmd;
 use crate::{bench_cmd, evaluate, router_cmd, run, solve_cmd, train};
 
 #[derive(Parser, Debug)]
@@ -28,6 +29,8 @@ pub enum Cmd {
     Run(run::RunArgs),
     /// A Zenoh router for deployments across processes and hosts.
     Router(router_cmd::RouterArgs),
+    /// Exit 0 when a service (role, id) is live on the world, 1 otherwise (healthchecks).
+    Health(health_cmd::HealthArgs),
     /// Train the GP allocator: dataset (Algorithms 2, 3), 12 GPs, model file, validation.
     Train(train::TrainArgs),
     /// The GP allocator against always-N_max and the oracle: regret, time saved, tracking.
@@ -44,6 +47,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Solve(args) => solve_cmd::run(&args),
         Cmd::Bench(cmd) => bench_cmd::run(&cmd),
         Cmd::Router(args) => router_cmd::run(args),
+        Cmd::Health(args) => health_cmd::run(args),
         Cmd::Run(args) => run::run(args),
         Cmd::Train(args) => train::run(&args),
         Cmd::Evaluate(args) => evaluate::run(&args),

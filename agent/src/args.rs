@@ -12,6 +12,9 @@ pub struct AgentOverrides {
     /// Robot id (overrides robot).
     #[arg(long)]
     pub robot: Option<String>,
+    /// lockstep | realtime (overrides clock; world-sim takes the same variable).
+    #[arg(long, env = "ATOC_CLOCK")]
+    pub clock: Option<atoc_protocol::ClockMode>,
     #[command(flatten)]
     pub policy: PolicyOverrides,
 }
@@ -32,6 +35,9 @@ impl AgentOverrides {
         if let Some(r) = &self.robot {
             cfg.robot = r.clone();
         }
+        if let Some(c) = self.clock {
+            cfg.clock = c;
+        }
         self.policy.apply(cfg);
     }
 }
@@ -48,9 +54,11 @@ impl PolicyOverrides {
 }
 
 impl AgentConfig {
-    /// What the binary runs: `--config` (defaults without it), then `overrides`; checked.
+    /// What the binary runs: `--config` (a system file's `[agent]` with `[system]`, or an
+    /// agent file; the built-in system file without it), then `overrides`; checked.
     pub fn resolve(args: &ServiceArgs, overrides: &AgentOverrides) -> Result<Self, AgentError> {
-        let mut cfg: Self = args.load_config()?;
+        let (mut cfg, _world): (Self, _) =
+            args.load_service_config("agent", atoc_bus::system::AGENT)?;
         overrides.apply(&mut cfg);
         cfg.validate()?;
         Ok(cfg)

@@ -235,6 +235,17 @@ pub struct AgentConfig {
     pub node_refresh_s: f64,
     /// Weight of the newest sample in the running delay estimates, in (0, 1].
     pub delay_smoothing: f64,
+    /// Oldest camera estimate the agent acts on \[s\] (default 0.5): until then it carries the
+    /// pose forward by odometry and the target by its unicycle model; past it, it commands the
+    /// wheels to rest and says so (a robot never drives on blind).
+    pub camera_max_age_s: f64,
+    /// Consecutive remote attempts not back by the deadline after which the agent stops
+    /// asking (default 3); also when the running remote delay estimate exceeds the deadline.
+    /// 0: always ask.
+    pub remote_pause_after: u32,
+    /// While remote requests are paused, one probe request every this much simulated time
+    /// \[s\] (default 1): a success resumes them.
+    pub remote_probe_s: f64,
     pub nmpc: NmpcConfig,
     /// Nominal robot model used for prediction, the observer and the NMPC (Table 3.2).
     pub ddr: DdrParams,
@@ -254,8 +265,11 @@ impl Default for AgentConfig {
             timing: TimingMode::Measured,
             modeled: ModeledTiming::default(),
             camera_wait_s: 0.5,
-            node_refresh_s: 1.0,
+            node_refresh_s: 0.5,
             delay_smoothing: 0.2,
+            camera_max_age_s: 0.5,
+            remote_pause_after: 3,
+            remote_probe_s: 1.0,
             nmpc: NmpcConfig::default(),
             ddr: DdrParams::thesis(),
             observer: ObserverConfig::default(),
@@ -308,6 +322,8 @@ impl AgentConfig {
         positive("cpu_factor", self.cpu_factor)?;
         positive("camera_wait_s", self.camera_wait_s)?;
         positive("node_refresh_s", self.node_refresh_s)?;
+        positive("camera_max_age_s", self.camera_max_age_s)?;
+        positive("remote_probe_s", self.remote_probe_s)?;
         if !(self.delay_smoothing > 0.0 && self.delay_smoothing <= 1.0) {
             return Err(ConfigError::Invalid {
                 field: "delay_smoothing",

@@ -73,6 +73,12 @@ impl DelayEstimator {
         self.capped(self.remote.get(&horizon).copied().unwrap_or_else(prior))
     }
 
+    /// The running remote delay estimate, not capped (what the link really gives) \[s\].
+    pub fn remote_mean_s(&self, horizon: Horizon) -> f64 {
+        let prior = || self.remote_prior_s(horizon);
+        self.remote.get(&horizon).copied().unwrap_or_else(prior)
+    }
+
     /// Folds in one observed onboard delay.
     pub fn record_onboard(&mut self, horizon: Horizon, delay_s: f64) {
         fold(&mut self.onboard, self.alpha, horizon, delay_s);

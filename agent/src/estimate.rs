@@ -14,6 +14,12 @@
 //! waits for every command. In realtime a command reaching the world after its effective time
 //! takes effect on arrival, so the observer's input leads the truth by that lateness.
 //!
+//! A camera pose is older than the tick it is used at (the camera's frame time plus the
+//! link's delay); [`Estimator::agent_state_at`] carries it forward to the tick by odometry on
+//! the encoder readings since its stamp (the robot's own sensor, on time): over each encoder
+//! interval `Δs = r(Δϑ_r + Δϑ_l)/2`, `Δθ = r(Δϑ_r − Δϑ_l)/L`, the position advanced along
+//! the mid-interval heading.
+//!
 //! The first reading is the observer's reference: the robot is taken at rest with zero
 //! integral errors (world-sim starts it so). An agent started on a moving robot converges in
 //! ω and i within the observer's time constants, but keeps the integrators' offset.
@@ -29,6 +35,11 @@ use crate::error::InputError;
 
 /// Encoder readings waiting for the tick they belong to; the oldest is dropped beyond this.
 pub const MAX_PENDING_ENCODERS: usize = 100_000;
+
+/// Encoder readings kept for odometry \[ns\]: a pose older than this is carried forward
+/// from the oldest kept reading only (the agent stops the robot long before, see
+/// `AgentConfig::camera_max_age_s`).
+pub const ODOMETRY_HISTORY_NS: u64 = 2_000_000_000;
 
 /// Longest encoder interval integrated \[s\]; past it the observer restarts its angle
 /// reference (the robot's motion in between is unknown).
@@ -142,6 +153,10 @@ pub struct Estimator {
     last_encoders: Option<Encoders>,
     pending: VecDeque<Encoders>,
     dropped_encoders: u64,
+    /// Readings consumed, newest last, for odometry (the last [`ODOMETRY_HISTORY_NS`]).
+    odometry: VecDeque<Encoders>,
+    wheel_radius_m: f64,
+    axle_length_m: f64,
     pose: Option<PoseEstimate>,
     target: Option<TargetEstimate>,
 }
@@ -165,6 +180,9 @@ impl Estimator {
             last_encoders: None,
             pending: VecDeque::new(),
             dropped_encoders: 0,
+            odometry: VecDeque::new(),
+            wheel_radius_m: ddr.wheel_radius_m,
+            axle_length_m: ddr.axle_length_m,
             pose: None,
             target: None,
         })
@@ -209,6 +227,25 @@ impl Estimator {
     }
 
     fn observe(&mut self, e: Encoders) -> Result<(), InputError> {
+        let r = self.observe_wheels(e);
+        if self.last_encoders == Some(e) {
+            if r.is_err() {
+                // The angle reference restarted: odometry cannot span the gap.
+                self.odometry.clear();
+            }
+            self.odometry.push_back(e);
+            while self
+                .odometry
+                .front()
+                .is_some_and(|o| e.stamp_ns - o.stamp_ns > ODOMETRY_HISTORY_NS)
+            {
+                self.odometry.pop_front();
+            }
+        }
+        r
+    }
+
+    fn observe_wheels(&mut self, e: Encoders) -> Result<(), InputError> {
         let y1 = Vector2::from(e.angles_rad);
         let Some(last) = self.last_encoders else {
             self.observer.reset(&WheelStates::zeros(), &y1);
@@ -312,7 +349,57 @@ impl Estimator {
     /// ξ̃ (5.1.4): the camera pose with the observer's wheel states; `None` before the first
     /// camera pose.
     pub fn agent_state(&self) -> Option<DdrState> {
-        let p = self.pose?;
+        self.state_from(self.pose?)
+    }
+
+    /// ξ̃ at `t_ns`: the camera pose carried forward by odometry from its stamp to the newest
+    /// encoder reading at or before `t_ns` (module docs), with the observer's wheel states.
+    pub fn agent_state_at(&self, t_ns: u64) -> Option<DdrState> {
+        self.state_from(self.dead_reckoned(self.pose?, t_ns))
+    }
+
+    /// `p` advanced by the encoder odometry over `(p.stamp_ns, t_ns]`.
+    pub fn dead_reckoned(&self, p: PoseEstimate, t_ns: u64) -> PoseEstimate {
+        let (r, axle) = (self.wheel_radius_m, self.axle_length_m);
+        let mut out = p;
+        let mut from: Option<(u64, [f64; 2])> = None;
+        let readings = self.odometry.iter().take_while(|e| e.stamp_ns <= t_ns);
+        for (prev, e) in std::iter::once(None)
+            .chain(self.odometry.iter().map(Some))
+            .zip(readings)
+        {
+            if e.stamp_ns <= p.stamp_ns {
+                continue;
+            }
+            let start = match (from, prev) {
+                (Some(f), _) => f,
+                // The angles at the pose's stamp, on the encoders' first-order hold.
+                (None, Some(a)) if a.stamp_ns <= p.stamp_ns => {
+                    let f = (p.stamp_ns - a.stamp_ns) as f64 / (e.stamp_ns - a.stamp_ns) as f64;
+                    let at = |i: usize| a.angles_rad[i] + f * (e.angles_rad[i] - a.angles_rad[i]);
+                    (p.stamp_ns, [at(0), at(1)])
+                }
+                // No reading before the pose: from the oldest one kept.
+                _ => {
+                    from = Some((e.stamp_ns, e.angles_rad));
+                    continue;
+                }
+            };
+            let d_r = e.angles_rad[0] - start.1[0];
+            let d_l = e.angles_rad[1] - start.1[1];
+            let ds = r * (d_r + d_l) / 2.0;
+            let dth = r * (d_r - d_l) / axle;
+            let mid = out.theta_rad + dth / 2.0;
+            out.x_m += ds * mid.cos();
+            out.y_m += ds * mid.sin();
+            out.theta_rad += dth;
+            out.stamp_ns = e.stamp_ns;
+            from = Some((e.stamp_ns, e.angles_rad));
+        }
+        out
+    }
+
+    fn state_from(&self, p: PoseEstimate) -> Option<DdrState> {
         let mut xi = DdrState::zeros();
         xi[0] = p.x_m;
         xi[1] = p.y_m;

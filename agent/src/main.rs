@@ -26,7 +26,7 @@ async fn serve() -> anyhow::Result<()> {
     atoc_bus::binary::init_tracing(None).map_err(anyhow::Error::msg)?;
     let cli = Cli::parse();
     let cfg = AgentConfig::resolve(&cli.service, &cli.overrides)?;
-    let world = cli.service.world_or(None);
+    let world = cli.service.resolved_world();
     let run = |bus, stop| atoc_agent::run(bus, cfg, stop);
     let report = atoc_bus::binary::serve(&cli.service, &world, run).await?;
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -194,6 +194,16 @@ pub struct AgentReport {
     pub stopped_no_estimate: u64,
     /// Zero commands because nothing was left to hold.
     pub stopped_no_sequence: u64,
+    /// Zero commands because the camera estimates were older than `camera_max_age_s`.
+    #[serde(default)]
+    pub stopped_stale_camera: u64,
+    /// Periods whose planned remote solve ran onboard because remote requests were paused
+    /// (replies not back in time; see `remote_pause_after`).
+    #[serde(default)]
+    pub remote_paused: u64,
+    /// Oldest camera estimate acted on (pose or target, at its tick) \[s\].
+    #[serde(default)]
+    pub camera_age_max_s: f64,
     /// Onboard solves that returned an error.
     pub solver_errors: u64,
     /// Commands or decisions the bus refused to publish.

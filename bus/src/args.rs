@@ -80,6 +80,31 @@ impl ServiceArgs {
             .to_string()
     }
 
+    /// The world: `--world`, else the one `[system]` of the configuration names (the
+    /// built-in system file without `--config`), else [`DEFAULT_WORLD`]. An unreadable file
+    /// counts as naming none (loading the configuration reports it).
+    pub fn resolved_world(&self) -> String {
+        let text = match self.config.as_deref() {
+            Some(p) => std::fs::read_to_string(p).ok(),
+            None => Some(crate::system::SYSTEM_TOML.to_string()),
+        };
+        let named = text
+            .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+            .and_then(|t| crate::system::world_id(&t));
+        self.world_or(named.as_deref())
+    }
+
+    /// The service `name`'s configuration and the world `[system]` names: from `--config` (a
+    /// system file or the service's own), else the built-in system file
+    /// ([`crate::system`]).
+    pub fn load_service_config<T: serde::de::DeserializeOwned>(
+        &self,
+        name: &str,
+        shares: &[crate::system::Share],
+    ) -> Result<(T, Option<String>), crate::ConfigFileError> {
+        crate::system::load_service(self.config.as_deref(), name, shares)
+    }
+
     /// The configuration file's `T`, or `T::default()` without `--config`.
     pub fn load_config<T: serde::de::DeserializeOwned + Default>(
         &self,

@@ -7,6 +7,7 @@ pub mod clock;
 pub mod config_file;
 pub mod error;
 pub mod session;
+pub mod system;
 
 pub use args::{ServiceArgs, ZenohArgs, ZenohMode};
 pub use bus::{Bus, BusStats, Inbox, Received};

@@ -80,6 +80,14 @@ impl ZenohArgs {
         if mode == ZenohMode::Client {
             // Retry forever: services may start before their router (compose, systemd).
             set(&mut cfg, "connect/timeout_ms", "-1")?;
+            // And soon after a lost router comes back: zenoh's default (1 s, then doubling)
+            // left a chase 2 s without commands after a 1 s router restart; 0.1 s doubling to
+            // 0.4 s resumed it in 0.1 s (the router-restart fault test).
+            set(
+                &mut cfg,
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 400, period_increase_factor: 2}",
+            )?;
         }
         set(
             &mut cfg,

@@ -78,3 +78,105 @@ fn service_args_world_comes_from_the_flag_then_the_config_then_the_default() {
     );
     assert!(Cli::try_parse_from(["x", "--format", "xml"]).is_err());
 }
+
+mod system_file {
+    use atoc_bus::system::{AGENT, COMPUTE_NODE, WORLD_SIM, section};
+    use toml::Table;
+
+    fn table(text: &str) -> Table {
+        toml::from_str(text).unwrap()
+    }
+
+    const FILE: &str = r#"
+[system]
+world_id = "w"
+ts_s = 0.05
+clock = "realtime"
+[system.nmpc.weights]
+r_right = 0.1
+[system.ddr]
+wheel_radius_m = 0.2
+
+[agent]
+cpu_factor = 5.0
+[agent.nmpc.weights]
+q_x = 3.0
+
+[compute_node.nmpc]
+max_horizon = 60
+"#;
+
+    #[test]
+    fn system_values_land_where_each_service_keeps_them() {
+        let t = table(FILE);
+        let a = section(&t, "agent", AGENT, &[]).unwrap();
+        assert_eq!(a["ts_s"].as_float(), Some(0.05));
+        assert_eq!(a["clock"].as_str(), Some("realtime"));
+        assert_eq!(a["cpu_factor"].as_float(), Some(5.0));
+        let w = a["nmpc"]["weights"].as_table().unwrap();
+        assert_eq!(w["r_right"].as_float(), Some(0.1), "from [system.nmpc]");
+        assert_eq!(w["q_x"].as_float(), Some(3.0), "its own key kept");
+        assert_eq!(a["nmpc"]["ts_s"].as_float(), Some(0.05));
+        assert_eq!(a["ddr"]["wheel_radius_m"].as_float(), Some(0.2));
+
+        let n = section(&t, "compute_node", COMPUTE_NODE, &[]).unwrap();
+        assert_eq!(n["nmpc"]["max_horizon"].as_integer(), Some(60));
+        assert_eq!(n["nmpc"]["weights"]["r_right"].as_float(), Some(0.1));
+        assert_eq!(n["nmpc"]["ts_s"].as_float(), Some(0.05));
+        assert!(n.get("clock").is_none(), "a node has no clock setting");
+
+        let s = section(&t, "world_sim", WORLD_SIM, &[]).unwrap();
+        assert_eq!(s["control_period_s"].as_float(), Some(0.05));
+        assert_eq!(s["world"]["world_id"].as_str(), Some("w"));
+        assert_eq!(atoc_bus::system::world_id(&t).as_deref(), Some("w"));
+    }
+
+    #[test]
+    fn a_value_set_twice_or_an_unknown_key_is_refused_by_name() {
+        let twice = table("[system]\nts_s = 0.04\n[agent]\nts_s = 0.05\n");
+        let e = section(&twice, "agent", AGENT, &[]).unwrap_err();
+        assert!(e.contains("agent.ts_s") && e.contains("system.ts_s"), "{e}");
+        let nested =
+            table("[system.nmpc.weights]\nr_left = 1.0\n[agent.nmpc.weights]\nr_left = 2.0\n");
+        let e = section(&nested, "agent", AGENT, &[]).unwrap_err();
+        assert!(e.contains("agent.nmpc.weights.r_left"), "{e}");
+        let unknown = table("[system]\ntsample = 0.04\n");
+        let e = section(&unknown, "agent", AGENT, &[]).unwrap_err();
+        assert!(e.contains("system.tsample"), "{e}");
+        let stray = table("[agnet]\ncpu_factor = 1.0\n");
+        let e = section(&stray, "agent", AGENT, &[]).unwrap_err();
+        assert!(e.contains("agnet"), "{e}");
+        assert!(section(&stray, "agent", AGENT, &["agnet"]).is_ok());
+    }
+
+    #[test]
+    fn a_service_file_or_the_built_in_system_file() {
+        // Only the fields looked at (the shipped file holds many more).
+        #[derive(Debug, serde::Deserialize)]
+        struct Sim {
+            control_period_s: Option<f64>,
+            #[serde(default)]
+            world: Option<toml::Table>,
+        }
+        // One service's own file is read as it is.
+        let p = super::temp_file("sim.toml", "control_period_s = 0.08\n");
+        let (s, world): (Sim, _) =
+            atoc_bus::system::load_service(Some(&p), "world_sim", WORLD_SIM).unwrap();
+        assert_eq!(
+            (s.control_period_s, s.world, world),
+            (Some(0.08), None, None)
+        );
+        // A system file: its table plus [system].
+        let p = super::temp_file("sys.toml", "[system]\nts_s = 0.02\nworld_id = \"x\"\n");
+        let (s, world): (Sim, _) =
+            atoc_bus::system::load_service(Some(&p), "world_sim", WORLD_SIM).unwrap();
+        assert_eq!(s.control_period_s, Some(0.02));
+        assert_eq!(s.world.unwrap()["world_id"].as_str(), Some("x"));
+        assert_eq!(world.as_deref(), Some("x"));
+        // No file: the shipped system file.
+        let (s, world): (Sim, _) = atoc_bus::system::load_service(None, "world_sim", WORLD_SIM)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.control_period_s, Some(0.04));
+        assert_eq!(world.as_deref(), Some("default"));
+    }
+}

@@ -49,7 +49,8 @@ impl ComputeNodeConfig {
         args: &ServiceArgs,
         overrides: &ComputeNodeOverrides,
     ) -> Result<Self, ConfigError> {
-        let mut cfg: Self = args.load_config()?;
+        let (mut cfg, _world): (Self, _) =
+            args.load_service_config("compute_node", atoc_bus::system::COMPUTE_NODE)?;
         overrides.apply(&mut cfg)?;
         cfg.validate()?;
         Ok(cfg)

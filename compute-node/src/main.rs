@@ -24,7 +24,7 @@ async fn serve() -> anyhow::Result<()> {
     atoc_bus::binary::init_tracing(None).map_err(anyhow::Error::msg)?;
     let cli = Cli::parse();
     let cfg = ComputeNodeConfig::resolve(&cli.service, &cli.overrides)?;
-    let world = cli.service.world_or(None);
+    let world = cli.service.resolved_world();
     let report =
         atoc_bus::binary::serve(&cli.service, &world, |bus, stop| run(bus, cfg, stop)).await?;
     let json = serde_json::to_string_pretty(&report).context("serializing the report")?;

@@ -229,9 +229,14 @@ fn echo_key(world: &str) -> String {
     format!("atoc/{world}/bench/echo")
 }
 
-/// The problem a `compute-node` started without a config solves (hashed once, not per request).
-static NODE_PROBLEM: LazyLock<u64> =
-    LazyLock::new(|| atoc_compute_node::ComputeNodeConfig::default().problem_fingerprint());
+/// The problem a `compute-node` started without a config solves: the built-in system file's
+/// (hashed once, not per request).
+static NODE_PROBLEM: LazyLock<u64> = LazyLock::new(|| {
+    let (node, _): (atoc_compute_node::ComputeNodeConfig, _) =
+        atoc_bus::system::load_service(None, "compute_node", atoc_bus::system::COMPUTE_NODE)
+            .expect("the built-in system file parses (a test checks it)");
+    node.problem_fingerprint()
+});
 
 /// A solve request like the agent's: the robot at rest, the target behind it and moving a
 /// little from one request to the next, so that a warm start still takes iterations.

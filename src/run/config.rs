@@ -6,8 +6,8 @@ use atoc_compute_node::ComputeNodeConfig;
 use atoc_world_sim::WorldSimConfig;
 use serde::{Deserialize, Serialize};
 
-/// The built-in default of `atoc run` (the file is shipped and parsed in a test).
-pub const DEFAULT_RUN_TOML: &str = include_str!("../../deploy/config/run.toml");
+/// The built-in default of `atoc run`: the system file every service reads.
+pub const DEFAULT_RUN_TOML: &str = atoc_bus::system::SYSTEM_TOML;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -16,10 +16,6 @@ pub struct RunConfig {
     pub compute_node: ComputeNodeConfig,
     /// Template for every robot's agent; `robot` is set from each `[[world_sim.world.robot]]`.
     pub agent: AgentConfig,
-    /// Errors are scored after this much simulated time \[s\] (default 5 s: the start-up transient).
-    pub transient_s: f64,
-    /// Below this planar target speed the heading of motion is undefined (m/s).
-    pub heading_min_speed_mps: f64,
     /// Wall time the services get to stop after the world ends \[s\].
     pub shutdown_timeout_s: f64,
 }
@@ -30,16 +26,38 @@ impl Default for RunConfig {
             world_sim: WorldSimConfig::default(),
             compute_node: ComputeNodeConfig::default(),
             agent: AgentConfig::default(),
-            transient_s: 5.0,
-            heading_min_speed_mps: 0.1,
             shutdown_timeout_s: 10.0,
         }
     }
 }
 
 impl RunConfig {
-    pub fn from_toml_str(text: &str) -> Result<Self, toml::de::Error> {
-        toml::from_str(text)
+    /// A system file (`[system]` placed into each service's table, see [`atoc_bus::system`]).
+    pub fn from_toml_str(text: &str) -> Result<Self, String> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        Self::from_system_table(&table)
+    }
+
+    pub fn from_system_table(table: &toml::Table) -> Result<Self, String> {
+        use atoc_bus::system::{AGENT, COMPUTE_NODE, WORLD_SIM, section};
+        let extra = ["shutdown_timeout_s"];
+        let mut t = toml::Table::new();
+        for (name, shares) in [
+            ("world_sim", WORLD_SIM),
+            ("compute_node", COMPUTE_NODE),
+            ("agent", AGENT),
+        ] {
+            t.insert(
+                name.into(),
+                toml::Value::Table(section(table, name, shares, &extra)?),
+            );
+        }
+        if let Some(v) = table.get("shutdown_timeout_s") {
+            t.insert("shutdown_timeout_s".into(), v.clone());
+        }
+        toml::Value::Table(t)
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())
     }
 
     /// One NMPC problem: the compute node solves the agent's (`[agent.nmpc]` weights, bounds,

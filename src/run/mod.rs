@@ -3,7 +3,6 @@
 //! leaves the process), lockstep by default, and a summary is printed at the end.
 
 pub mod config;
-mod recorder;
 pub mod summary;
 
 use std::path::PathBuf;
@@ -22,7 +21,7 @@ pub use summary::RunSummary;
 /// and timing mode (`atoc run`, `atoc evaluate`).
 #[derive(Args, Debug, Default, Clone)]
 pub struct ChaseArgs {
-    /// Run configuration (TOML, see deploy/config/run.toml); default: the built-in one.
+    /// Run configuration (TOML, see deploy/config/system.toml); default: the built-in one.
     #[arg(long, env = "ATOC_CONFIG")]
     pub config: Option<PathBuf>,
     /// Scenario: a built-in name (thesis, hover_line, figure_eight, random_waypoints,
@@ -67,14 +66,26 @@ pub struct RunArgs {
     pub format: WireFormat,
 }
 
-/// The run configuration in `path`, or the built-in one.
+/// The run configuration in `path` (a system file), or the built-in one.
 pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
-    Ok(atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?)
+    let text = match path {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
+        None => DEFAULT_RUN_TOML.to_string(),
+    };
+    let shown = path.map_or_else(
+        || "<built-in system.toml>".into(),
+        |p| p.display().to_string(),
+    );
+    RunConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("parsing {shown}: {e}"))
 }
 
 /// Merge the command-line overrides into the configuration.
 pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     let mut cfg = load_config(args.chase.config.as_deref())?;
+    // One process prints its summary at the end: no progress logs.
+    cfg.world_sim.progress_every_s = 0.0;
     if let Some(s) = &args.chase.scenario {
         cfg.world_sim.world.scenario = s.clone();
     }
@@ -128,9 +139,6 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
     let bus = Bus::new(session.clone(), keys, format);
     let (stop_tx, stop_rx) = watch::channel(false);
 
-    let mut recorder = recorder::Recorder::start(&bus, cfg.transient_s, cfg.heading_min_speed_mps)
-        .await
-        .context("subscribing the recorder")?;
     let node = tokio::spawn(atoc_compute_node::service::run(
         bus.clone(),
         cfg.compute_node.clone(),
@@ -146,19 +154,11 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
         )));
     }
     let started = Instant::now();
-    let world = atoc_world_sim::service::run(bus.clone(), cfg.world_sim.clone(), stop_rx.clone());
-    tokio::pin!(world);
-    // Score as the truth arrives so the inbox stays small.
-    let world_report = loop {
-        tokio::select! {
-            r = &mut world => break r.context("world-sim")?,
-            _ = tokio::time::sleep(Duration::from_millis(20)) => recorder.drain(),
-        }
-    };
+    let world_report =
+        atoc_world_sim::service::run(bus.clone(), cfg.world_sim.clone(), stop_rx.clone())
+            .await
+            .context("world-sim")?;
     let wall_s = started.elapsed().as_secs_f64();
-    // Let the last messages land, then stop the services.
-    tokio::time::sleep(Duration::from_millis(20)).await;
-    recorder.drain();
     let _ = stop_tx.send(true);
     let limit = Duration::from_secs_f64(cfg.shutdown_timeout_s);
     let node_report = match tokio::time::timeout(limit, node).await {
@@ -181,7 +181,6 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
         world_report,
         node_report,
         agent_reports,
-        recorder.scores(),
         wall_s,
         rejected,
     ))

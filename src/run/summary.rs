@@ -5,11 +5,10 @@ use std::fmt::Write;
 
 use atoc_agent::AgentReport;
 use atoc_compute_node::service::NodeReport;
-use atoc_world_sim::WorldReport;
+use atoc_world_sim::{ChaseScore, WorldReport};
 use serde::Serialize;
 
 use super::config::RunConfig;
-use crate::chase_metrics::ChaseScore;
 
 /// Top-level figures summed (counts) or pooled (RMS) over the robots, then the details.
 #[derive(Debug, Clone, Serialize)]
@@ -39,29 +38,11 @@ pub struct RunSummary {
     pub sim_time_s: f64,
     /// Wall time per control period, the whole loop included [ms].
     pub wall_ms_per_period: f64,
+    /// Per robot (world-sim's scores).
     pub scores: BTreeMap<String, ChaseScore>,
     pub agents: Vec<AgentReport>,
     pub world: WorldReport,
     pub compute_node: NodeReport,
-}
-
-fn pooled_rms(
-    scores: &BTreeMap<String, ChaseScore>,
-    pick: impl Fn(&ChaseScore) -> (f64, u64),
-) -> f64 {
-    let (mut sum, mut n) = (0.0, 0u64);
-    for s in scores.values() {
-        let (rms, k) = pick(s);
-        if k > 0 {
-            sum += rms * rms * k as f64;
-            n += k;
-        }
-    }
-    if n == 0 {
-        f64::NAN
-    } else {
-        (sum / n as f64).sqrt()
-    }
 }
 
 impl RunSummary {
@@ -70,7 +51,6 @@ impl RunSummary {
         world: WorldReport,
         compute_node: NodeReport,
         agents: Vec<AgentReport>,
-        scores: BTreeMap<String, ChaseScore>,
         wall_time_s: f64,
         rejected_messages: u64,
     ) -> Self {
@@ -87,15 +67,10 @@ impl RunSummary {
                 .ok()
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
-            position_error_rms_m: pooled_rms(&scores, |s| (s.position_error_rms_m, s.samples)),
-            position_error_max_m: scores
-                .values()
-                .map(|s| s.position_error_max_m)
-                .fold(0.0, f64::max),
-            heading_error_rms_rad: pooled_rms(&scores, |s| {
-                (s.heading_error_rms_rad, s.heading_samples)
-            }),
-            transient_s: cfg.transient_s,
+            position_error_rms_m: world.position_error_rms_m(),
+            position_error_max_m: world.position_error_max_m(),
+            heading_error_rms_rad: world.heading_error_rms_rad(),
+            transient_s: cfg.world_sim.score.transient_s,
             missed_deadlines: world.missed_deadlines_total + sum(|a| a.missed_deadlines),
             steps: world.steps,
             remote_solves: sum(|a| a.remote_fresh),
@@ -106,7 +81,7 @@ impl RunSummary {
             wall_time_s,
             sim_time_s: world.sim_time_s,
             wall_ms_per_period: wall_time_s * 1e3 / periods,
-            scores,
+            scores: world.scores.clone(),
             agents,
             world,
             compute_node,

@@ -181,7 +181,7 @@ fn dataset(
             Err(e) => tracing::warn!(error = %e, "unreadable dataset in --out: regenerating"),
         }
     }
-    let targets = trajectories(cfg, agent.ts_s, run.heading_min_speed_mps)?;
+    let targets = trajectories(cfg, agent.ts_s, run.world_sim.score.heading_min_speed_mps)?;
     let clock = MonotonicClock::new();
     let bar = progress_bar(cfg.generator.total_solves(), args.no_progress);
     let progress = |n: u64| bar.inc(n);

@@ -12,6 +12,7 @@ const TIME_LIMIT: Duration = Duration::from_secs(300);
 
 #[test]
 fn bench_remote_quick_json_has_a_sample_in_every_row() {
+    let _one_at_a_time = crate::common::procs::serial();
     let atoc = PathBuf::from(env!("CARGO_BIN_EXE_atoc"));
     let node = atoc.with_file_name("compute-node");
     assert!(

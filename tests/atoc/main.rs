@@ -2,6 +2,9 @@
 mod bench_remote;
 mod cli;
 mod common;
+mod compose;
+mod faults;
+mod hosts;
 mod processes;
 mod run;
 mod train;

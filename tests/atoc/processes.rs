@@ -4,68 +4,24 @@
 //!
 //! Needs the service binaries next to `atoc` (built by `cargo test --workspace`).
 
-use std::net::TcpListener;
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use atoc::chase_metrics::ChaseMetrics;
 use atoc_bus::{Bus, ZenohArgs, ZenohMode};
 use atoc_protocol::{Keys, Message, WireFormat};
 
+use crate::common::procs::{Procs, bin, free_port};
+
 const WORLD: &str = "e2e";
-
-fn bin(name: &str) -> PathBuf {
-    let atoc = PathBuf::from(env!("CARGO_BIN_EXE_atoc"));
-    let p = atoc.with_file_name(name);
-    assert!(
-        p.exists(),
-        "{} not built: run the workspace tests (`cargo test --workspace`)",
-        p.display()
-    );
-    p
-}
-
-/// Kills its children when the test ends, however it ends.
-struct Procs(Vec<(String, Child)>);
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        for (_, c) in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn spawn(procs: &mut Procs, name: &str, args: &[&str], stdout: Stdio) {
-    let child = Command::new(bin(name))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(stdout)
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap_or_else(|e| panic!("starting {name}: {e}"));
-    procs.0.push((name.to_string(), child));
-}
 
 #[test]
 fn chase_across_processes_through_a_router() {
+    let _one_at_a_time = crate::common::procs::serial();
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let client = ["--mode", "client", "--connect", &endpoint, "--world", WORLD];
-    let mut procs = Procs(Vec::new());
-    spawn(
-        &mut procs,
+    let mut procs = Procs::default();
+    procs.spawn(
         "atoc",
         &[
             "router",
@@ -78,10 +34,10 @@ fn chase_across_processes_through_a_router() {
         ],
         Stdio::null(),
     );
-    spawn(&mut procs, "compute-node", &client, Stdio::null());
+    procs.spawn("compute-node", &client, Stdio::null());
     let mut agent_args = client.to_vec();
     agent_args.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);
-    spawn(&mut procs, "agent", &agent_args, Stdio::null());
+    procs.spawn("agent", &agent_args, Stdio::null());
 
     let rt = tokio::runtime::Runtime::new().unwrap();
     let (metrics, remote_solves) = rt.block_on(async {
@@ -99,14 +55,7 @@ fn chase_across_processes_through_a_router() {
         .expect("open");
         let bus = Bus::new(session, Keys::new(WORLD).unwrap(), WireFormat::Postcard);
         let keys = bus.keys().clone();
-        let mut inbox = bus
-            .subscribe_all(&[
-                &keys.truth_uav(),
-                &keys.truth_ugv_all(),
-                &keys.decision_all(),
-            ])
-            .await
-            .unwrap();
+        let mut inbox = bus.subscribe_all(&[&keys.decision_all()]).await.unwrap();
 
         // The agent refreshes its list of live nodes every second: let it see the node
         // before the chase starts, or it would (rightly) solve onboard.
@@ -149,8 +98,6 @@ fn chase_across_processes_through_a_router() {
             .spawn()
             .expect("starting world-sim");
 
-        let mut metrics = ChaseMetrics::new(5.0, 0.1);
-        let mut last_uav = None;
         let mut remote_solves = 0u64;
         let deadline = Instant::now() + Duration::from_secs(120);
         loop {
@@ -165,24 +112,8 @@ fn chase_across_processes_through_a_router() {
             let Some(r) = inbox.recv_timeout(Duration::from_millis(200)).await else {
                 continue;
             };
-            match r.msg {
-                Message::TruthUav(u) => {
-                    last_uav = Some((u.stamp_ns, u.position_m, u.velocity_mps));
-                }
-                Message::TruthUgv(g) => {
-                    if let Some((t, p, v)) = last_uav
-                        && t == g.stamp_ns
-                    {
-                        metrics.add(
-                            t as f64 * 1e-9,
-                            [p[0], p[1]],
-                            [v[0], v[1]],
-                            [g.state[0], g.state[1], g.state[2]],
-                        );
-                    }
-                }
-                Message::Decision(d) => remote_solves = d.counters.remote_fresh,
-                _ => {}
+            if let Message::Decision(d) = r.msg {
+                remote_solves = d.counters.remote_fresh;
             }
         }
         let mut out = String::new();
@@ -201,9 +132,15 @@ fn chase_across_processes_through_a_router() {
             report["commands_applied"], 300,
             "one command per period reached the world"
         );
-        (metrics.score(), remote_solves)
+        let score: atoc_world_sim::ChaseScore =
+            serde_json::from_value(report["scores"]["ugv0"].clone()).expect("ugv0 scored");
+        (score, remote_solves)
     });
-    assert!(metrics.samples > 500, "truth reached the test: {metrics:?}");
+    // 7 s after the transient at 100 Hz truth plus the ticks off the truth grid.
+    assert!(
+        metrics.samples >= 700,
+        "world-sim scored the chase: {metrics:?}"
+    );
     assert!(
         metrics.position_error_rms_m < 0.10,
         "the robot stays under the quadrotor: {metrics:?}"

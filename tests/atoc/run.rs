@@ -30,6 +30,7 @@ fn chase(cfg: RunConfig, format: WireFormat) -> atoc::run::RunSummary {
 
 #[test]
 fn shipped_run_config_parses_and_is_the_default() {
+    let _one_at_a_time = crate::common::procs::serial();
     let cfg = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
     assert_eq!(cfg.world_sim.world.scenario, "thesis");
     assert_eq!(cfg.agents().len(), 1);
@@ -39,6 +40,7 @@ fn shipped_run_config_parses_and_is_the_default() {
 
 #[test]
 fn the_robot_chases_the_quadrotor() {
+    let _one_at_a_time = crate::common::procs::serial();
     // Modeled solve times: a deadline count must not depend on how loaded the test machine is
     // (a debug build × cpu_factor 5 can miss Ts under load).
     let s = chase(config("hover_line", 15.0, 1, true), WireFormat::Postcard);
@@ -60,6 +62,7 @@ fn the_robot_chases_the_quadrotor() {
 
 #[test]
 fn the_chase_works_with_measured_solve_times() {
+    let _one_at_a_time = crate::common::procs::serial();
     // The measured clock: whatever the machine's load, every period gets a command and the
     // robot keeps up (a missed deadline holds the previous sequence, it does not lose track).
     let s = chase(config("hover_line", 15.0, 1, false), WireFormat::Postcard);
@@ -79,6 +82,7 @@ fn the_chase_works_with_measured_solve_times() {
 
 #[test]
 fn same_seed_same_run_in_lockstep_with_modeled_timing() {
+    let _one_at_a_time = crate::common::procs::serial();
     let a = chase(config("figure_eight", 8.0, 7, true), WireFormat::Postcard);
     let b = chase(config("figure_eight", 8.0, 7, true), WireFormat::Json);
     assert_eq!(a.steps, b.steps);
@@ -91,16 +95,39 @@ fn same_seed_same_run_in_lockstep_with_modeled_timing() {
     );
 }
 
-/// One NMPC problem in a run: the node takes the agent's, so with the shipped config (agent
-/// R = 0.1, node default R = 1e-3 before unifying) every remote solve is accepted and solved.
+/// One NMPC problem: the system file's `[system.nmpc]` (R = 0.1, not the library's 1e-3)
+/// reaches the agent and the node alike, and every remote solve is accepted and solved.
 #[test]
 fn the_compute_node_solves_the_agents_problem() {
+    let _one_at_a_time = crate::common::procs::serial();
     let raw = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
-    assert_ne!(
+    assert_eq!(
         raw.compute_node.problem_fingerprint(),
         raw.agent.nmpc.problem_fingerprint(&raw.agent.ddr),
-        "the shipped file gives the node no weights of its own"
+        "[system.nmpc] is both sides' problem"
     );
+    assert_eq!(raw.agent.nmpc.weights.r_right, 0.1);
+    assert_ne!(
+        raw.agent.nmpc.problem_fingerprint(&raw.agent.ddr),
+        atoc_nmpc::NmpcConfig::default().problem_fingerprint(&raw.agent.ddr),
+        "the shipped problem is not the library default"
+    );
+    // Each service binary started without --config reads the same file.
+    let (node, _): (atoc_compute_node::ComputeNodeConfig, _) =
+        atoc_bus::system::load_service(None, "compute_node", atoc_bus::system::COMPUTE_NODE)
+            .unwrap();
+    let (agent, world): (atoc_agent::AgentConfig, _) =
+        atoc_bus::system::load_service(None, "agent", atoc_bus::system::AGENT).unwrap();
+    let (sim, _): (atoc_world_sim::WorldSimConfig, _) =
+        atoc_bus::system::load_service(None, "world_sim", atoc_bus::system::WORLD_SIM).unwrap();
+    assert_eq!(
+        node.problem_fingerprint(),
+        raw.compute_node.problem_fingerprint()
+    );
+    assert_eq!(agent, raw.agent);
+    assert_eq!(sim, raw.world_sim);
+    assert_eq!(agent.ts_s, sim.control_period_s);
+    assert_eq!(world.as_deref(), Some(sim.world.world_id.as_str()));
     let cfg = raw.clone().with_one_problem();
     assert_eq!(
         cfg.compute_node.problem_fingerprint(),
@@ -125,6 +152,7 @@ fn the_compute_node_solves_the_agents_problem() {
 /// The example configs of the multi-process deployment describe one problem.
 #[test]
 fn the_example_agent_and_node_configs_agree_on_the_problem() {
+    let _one_at_a_time = crate::common::procs::serial();
     let agent =
         atoc_agent::AgentConfig::from_toml_str(include_str!("../../deploy/config/agent.toml"))
             .unwrap();

@@ -28,6 +28,7 @@ kind = "cholesky"
 
 #[test]
 fn the_shipped_train_config_parses_and_spells_out_the_defaults() {
+    let _one_at_a_time = crate::common::procs::serial();
     let cfg = TrainConfig::from_toml_str(DEFAULT_TRAIN_TOML).unwrap();
     assert_eq!(cfg, TrainConfig::default());
     cfg.generator.validate().unwrap();
@@ -36,6 +37,7 @@ fn the_shipped_train_config_parses_and_spells_out_the_defaults() {
 
 #[test]
 fn train_then_chase_with_the_model() {
+    let _one_at_a_time = crate::common::procs::serial();
     let dir = std::env::temp_dir().join(format!("atoc-train-test-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();

@@ -99,7 +99,7 @@ impl Inputs {
         }
         report.bad_inputs.encoders_dropped = self.est.dropped_encoders();
         let (state, pose, target) = (
-            self.est.agent_state()?,
+            self.est.agent_state_at(t_k)?,
             self.est.pose()?,
             self.est.target()?,
         );
@@ -109,6 +109,15 @@ impl Inputs {
         stale.encoders += u64::from(self.est.encoders_stamp_ns().is_none_or(|s| s < t_k));
         stale.target_held_by_camera += u64::from(!target.valid);
         Some((state, target))
+    }
+
+    /// Age at `t_ns` of the older of the two camera estimates \[s\] (infinite without one).
+    pub fn camera_age_s(&self, t_ns: u64) -> f64 {
+        let stamp = match (self.est.pose(), self.est.target()) {
+            (Some(p), Some(t)) => p.stamp_ns.min(t.stamp_ns),
+            _ => return f64::INFINITY,
+        };
+        atoc_control::time::ns_to_s(t_ns.saturating_sub(stamp))
     }
 
     fn is_our_camera(&self, cam: &Id) -> bool {

@@ -20,6 +20,7 @@
 //! estimates).
 
 mod emitted;
+mod gate;
 mod inputs;
 mod plan;
 mod reply;
@@ -42,9 +43,10 @@ use crate::delay::{DelayEstimator, TimingModel, compensate};
 use crate::error::{AgentError, ConfigError, InputError};
 use crate::estimate::{Estimator, TargetEstimate};
 use crate::policy::{Features, Policy, PolicyContext};
-use crate::remote::RemoteAttempt;
+use crate::remote::{FallbackReason, RemoteAttempt};
 use crate::report::AgentReport;
 use emitted::{DecisionMeta, Emitted};
+pub use gate::{Gate, RemoteGate};
 use inputs::Inputs;
 use reply::{RemoteJudge, RemoteResult};
 use solution::FreshSolution;
@@ -71,6 +73,9 @@ pub struct AgentCore {
     solver: NmpcSolver,
     delays: DelayEstimator,
     timing: TimingModel,
+    gate: RemoteGate,
+    /// The camera estimates are too old to act on (logged on the change).
+    camera_stale: bool,
     policy: Box<dyn Policy>,
     sequence: Option<Sequence>,
     seq: u64,
@@ -100,6 +105,8 @@ impl AgentCore {
             problem: cfg.nmpc.problem_fingerprint(&cfg.ddr),
             delays: DelayEstimator::new(&cfg),
             timing: TimingModel::new(&cfg),
+            gate: RemoteGate::new(&cfg),
+            camera_stale: false,
             cfg,
             inputs: Inputs::new(robot, camera, est),
             max_horizon,
@@ -176,13 +183,35 @@ impl AgentCore {
             });
         }
         self.last_tick_ns = Some(t_k);
-        let Some((state, target)) = self.inputs.at_tick(t_k, &mut self.tally.report) else {
-            return Ok(Prepared {
-                step: tick.step,
-                stamp_ns: t_k,
-                plan: None,
-            });
+        let no_plan = |stale_camera_s| Prepared {
+            step: tick.step,
+            stamp_ns: t_k,
+            plan: None,
+            stale_camera_s,
         };
+        let Some((state, target)) = self.inputs.at_tick(t_k, &mut self.tally.report) else {
+            return Ok(no_plan(None));
+        };
+        let age_s = self.inputs.camera_age_s(t_k);
+        let stale = age_s > self.cfg.camera_max_age_s;
+        if stale != self.camera_stale {
+            self.camera_stale = stale;
+            if stale {
+                tracing::warn!(
+                    robot = %self.inputs.robot,
+                    age_s,
+                    limit_s = self.cfg.camera_max_age_s,
+                    "camera estimates too old: bringing the robot to rest"
+                );
+            } else {
+                tracing::info!(robot = %self.inputs.robot, age_s, "camera estimates fresh again");
+            }
+        }
+        if stale {
+            return Ok(no_plan(Some(age_s)));
+        }
+        let report = &mut self.tally.report;
+        report.camera_age_max_s = report.camera_age_max_s.max(age_s);
         let ctx = PolicyContext {
             step: tick.step,
             stamp_ns: t_k,
@@ -202,7 +231,17 @@ impl AgentCore {
                 "policy horizon out of range"
             );
         }
-        let d_hat = if choice.placement.is_remote() && live_nodes > 0 {
+        let mut placement = choice.placement;
+        let mut remote_paused = false;
+        if placement == PlacementMode::RemoteWithFallback && live_nodes > 0 {
+            let expected_s = self.delays.remote_mean_s(horizon);
+            if self.gate.check(t_k, expected_s, self.cfg.remote_deadline_s) == Gate::Paused {
+                placement = PlacementMode::Onboard;
+                remote_paused = true;
+                self.tally.report.remote_paused += 1;
+            }
+        }
+        let d_hat = if placement.is_remote() && live_nodes > 0 {
             self.delays.expected_remote_s(horizon)
         } else {
             self.delays.expected_onboard_s(horizon)
@@ -217,9 +256,11 @@ impl AgentCore {
         Ok(Prepared {
             step: tick.step,
             stamp_ns: t_k,
+            stale_camera_s: None,
             plan: Some(Plan {
                 horizon,
-                placement: choice.placement,
+                placement,
+                remote_paused,
                 expected_delay_s: d_hat,
                 policy_time_s: choice.predicted_time_s,
                 predictions: choice.predictions,
@@ -274,6 +315,11 @@ impl AgentCore {
         self.tally.counters.steps += 1;
         let t_k = p.stamp_ns;
         let Some(plan) = p.plan else {
+            if let Some(age_s) = p.stale_camera_s {
+                self.tally.report.stopped_stale_camera += 1;
+                let why = format!("camera estimates {age_s:.2} s old: at rest");
+                return self.emit(t_k, Emitted::stopped(&why), None);
+            }
             self.tally.report.stopped_no_estimate += 1;
             return self.emit(t_k, Emitted::stopped("no camera estimate yet"), None);
         };
@@ -295,6 +341,17 @@ impl AgentCore {
             node,
             mut solution,
         } = remote;
+        if plan.placement.is_remote() {
+            match reason {
+                Some(FallbackReason::NoLiveNode) => {}
+                Some(
+                    FallbackReason::NoReply | FallbackReason::Late | FallbackReason::QueryError,
+                ) => {
+                    self.gate.record(false);
+                }
+                _ => self.gate.record(true),
+            }
+        }
         let warm = plan.warm_start.as_deref();
         let mut fallback = false;
         match plan.placement {
@@ -322,7 +379,11 @@ impl AgentCore {
             predicted_time_s: plan.policy_time_s.or(Some(plan.expected_delay_s)),
             predictions: plan.predictions,
         };
-        let why = reason.map(|r| format!("remote {r}"));
+        let why = match reason {
+            Some(r) => Some(format!("remote {r}")),
+            None if plan.remote_paused => Some("remote paused: replies not back in time".into()),
+            None => None,
+        };
         let emitted = match &solution {
             Some(s) if s.total_s < self.cfg.ts_s => {
                 if s.placement != Placement::Onboard {

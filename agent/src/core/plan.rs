@@ -27,6 +27,8 @@ pub struct Plan {
     pub predicted_target: TargetState,
     pub warm_start: Option<Vec<f64>>,
     pub request_id: u64,
+    /// The policy chose a remote solve, but remote requests are paused: it runs onboard.
+    pub remote_paused: bool,
 }
 
 /// Output of [`crate::AgentCore::prepare`].
@@ -34,6 +36,9 @@ pub struct Plan {
 pub struct Prepared {
     pub step: u64,
     pub stamp_ns: u64,
-    /// `None` before the first camera estimates (the period commands zero).
+    /// `None` before the first camera estimates, or when they are older than
+    /// `camera_max_age_s` (the period commands zero).
     pub plan: Option<Plan>,
+    /// Age of the oldest camera estimate when it was too old to act on \[s\].
+    pub stale_camera_s: Option<f64>,
 }

@@ -135,6 +135,7 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
     );
     // Overrides win over it; what they leave alone stays the file's.
     let overrides = AgentOverrides {
+        clock: None,
         robot: Some("ugv-9".into()),
         policy: PolicyOverrides {
             placement: None,
@@ -146,8 +147,9 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
         (cfg.robot.as_str(), cfg.policy.horizon, cfg.policy.placement),
         ("ugv-9", 20, PlacementMode::Remote)
     );
-    // Without a file: the defaults, overridden.
+    // Without a file: the built-in system file's [agent] with [system], overridden.
     let overrides = AgentOverrides {
+        clock: Some(atoc_protocol::ClockMode::Realtime),
         policy: PolicyOverrides {
             placement: Some(PlacementMode::RemoteWithFallback),
             ..PolicyOverrides::default()
@@ -155,12 +157,20 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
         ..AgentOverrides::default()
     };
     let cfg = AgentConfig::resolve(&service_args(None), &overrides).unwrap();
-    let mut expected = AgentConfig::default();
+    let (mut expected, _): (AgentConfig, _) =
+        atoc_bus::system::load_service(None, "agent", atoc_bus::system::AGENT).unwrap();
+    assert_eq!(
+        expected.nmpc.weights.r_right, 0.1,
+        "the system file's problem"
+    );
+    assert_eq!(expected.cpu_factor, 5.0, "the system file's robot");
     expected.policy.placement = PlacementMode::RemoteWithFallback;
+    expected.clock = atoc_protocol::ClockMode::Realtime;
     assert_eq!(cfg, expected);
     // An override the config refuses is refused with its field named.
     for bad in [0, 201] {
         let overrides = AgentOverrides {
+            clock: None,
             policy: PolicyOverrides {
                 horizon: Some(bad),
                 ..PolicyOverrides::default()
@@ -180,6 +190,7 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
         );
     }
     let overrides = AgentOverrides {
+        clock: None,
         robot: Some("a/b".into()),
         ..AgentOverrides::default()
     };

@@ -1,5 +1,7 @@
 //! The integration tests of agent, one binary (one link for all of them).
 mod allocator;
 mod config;
+mod gate;
+mod safety;
 mod service;
 mod step;

@@ -18,17 +18,17 @@ use atoc_protocol::{
 };
 use nalgebra::{SVector, Vector3};
 
-const TS_NS: u64 = 40_000_000;
+pub(crate) const TS_NS: u64 = 40_000_000;
 
-fn id(s: &str) -> Id {
+pub(crate) fn id(s: &str) -> Id {
     Id::new(s).unwrap()
 }
 
-fn n(steps: u16) -> Horizon {
+pub(crate) fn n(steps: u16) -> Horizon {
     Horizon::new(steps).unwrap()
 }
 
-fn config(placement: PlacementMode, timing: TimingMode) -> AgentConfig {
+pub(crate) fn config(placement: PlacementMode, timing: TimingMode) -> AgentConfig {
     let mut cfg = AgentConfig::default();
     cfg.policy.horizon = 10;
     cfg.policy.placement = placement;
@@ -36,12 +36,12 @@ fn config(placement: PlacementMode, timing: TimingMode) -> AgentConfig {
     cfg
 }
 
-fn core(cfg: AgentConfig) -> AgentCore {
+pub(crate) fn core(cfg: AgentConfig) -> AgentCore {
     let policy = Box::new(FixedPolicy::try_from(&cfg.policy).unwrap());
     AgentCore::new(cfg, policy).unwrap()
 }
 
-fn tick(k: u64) -> ClockTick {
+pub(crate) fn tick(k: u64) -> ClockTick {
     ClockTick {
         stamp_ns: k * TS_NS,
         step: k,
@@ -49,7 +49,7 @@ fn tick(k: u64) -> ClockTick {
     }
 }
 
-fn pose(stamp_ns: u64, x: f64, y: f64, th: f64) -> CameraUgv {
+pub(crate) fn pose(stamp_ns: u64, x: f64, y: f64, th: f64) -> CameraUgv {
     CameraUgv {
         stamp_ns,
         cam: id("c0"),
@@ -62,7 +62,7 @@ fn pose(stamp_ns: u64, x: f64, y: f64, th: f64) -> CameraUgv {
     }
 }
 
-fn uav(stamp_ns: u64, t: [f64; 5]) -> CameraUav {
+pub(crate) fn uav(stamp_ns: u64, t: [f64; 5]) -> CameraUav {
     CameraUav {
         stamp_ns,
         cam: id("c0"),
@@ -76,7 +76,7 @@ fn uav(stamp_ns: u64, t: [f64; 5]) -> CameraUav {
     }
 }
 
-fn enc(stamp_ns: u64, r: f64, l: f64) -> EncoderReading {
+pub(crate) fn enc(stamp_ns: u64, r: f64, l: f64) -> EncoderReading {
     EncoderReading {
         stamp_ns,
         robot: id("r1"),
@@ -85,17 +85,17 @@ fn enc(stamp_ns: u64, r: f64, l: f64) -> EncoderReading {
     }
 }
 
-const TARGET: [f64; 5] = [1.0, 0.3, 0.2, 0.2, 0.3];
+pub(crate) const TARGET: [f64; 5] = [1.0, 0.3, 0.2, 0.2, 0.3];
 /// At the robot, turned by 0.5 rad: the optimal inputs turn in place and vary along the
 /// horizon, so consecutive elements differ.
 const NEAR: [f64; 5] = [0.0, 0.0, 0.5, 0.0, 0.0];
 
 /// Camera and encoders for tick k of a robot at rest at the origin, target ahead.
-fn feed_rest(c: &mut AgentCore, k: u64) {
+pub(crate) fn feed_rest(c: &mut AgentCore, k: u64) {
     feed(c, k, TARGET);
 }
 
-fn feed(c: &mut AgentCore, k: u64, target: [f64; 5]) {
+pub(crate) fn feed(c: &mut AgentCore, k: u64, target: [f64; 5]) {
     let t = k * TS_NS;
     c.on_encoders(&enc(t, 0.0, 0.0)).unwrap();
     c.on_camera_ugv(&pose(t, 0.0, 0.0, 0.0)).unwrap();
@@ -106,7 +106,7 @@ fn feed_near(c: &mut AgentCore, k: u64) {
     feed(c, k, NEAR);
 }
 
-fn onboard_step(c: &mut AgentCore, k: u64, clock: &dyn Clock) -> StepOutput {
+pub(crate) fn onboard_step(c: &mut AgentCore, k: u64, clock: &dyn Clock) -> StepOutput {
     let p = c.prepare(&tick(k), 0).unwrap();
     c.complete(p, RemoteAttempt::NotPlanned, clock)
 }
@@ -520,7 +520,12 @@ fn observer_estimate_converges_to_the_true_wheel_states() {
     assert_eq!(&xi.as_slice()[3..], est.wheel_states().as_slice());
 }
 
-fn solved(request_id: u64, inputs: Vec<f64>, iterations: u32, solve_time_s: f64) -> SolveReply {
+pub(crate) fn solved(
+    request_id: u64,
+    inputs: Vec<f64>,
+    iterations: u32,
+    solve_time_s: f64,
+) -> SolveReply {
     SolveReply {
         request_id,
         node: id("n1"),
@@ -537,7 +542,7 @@ fn solved(request_id: u64, inputs: Vec<f64>, iterations: u32, solve_time_s: f64)
     }
 }
 
-fn remote_prepare(c: &mut AgentCore, k: u64) -> (Prepared, u64) {
+pub(crate) fn remote_prepare(c: &mut AgentCore, k: u64) -> (Prepared, u64) {
     feed_rest(c, k);
     let p = c.prepare(&tick(k), 1).unwrap();
     let req = c.solve_request(&p).expect("remote plan");
@@ -587,7 +592,8 @@ fn remote_solutions_in_time_are_applied_with_their_modeled_delay() {
 
 #[test]
 fn remote_failures_fall_back_onboard_and_are_counted_by_reason() {
-    let cfg = config(PlacementMode::RemoteWithFallback, TimingMode::Modeled);
+    let mut cfg = config(PlacementMode::RemoteWithFallback, TimingMode::Modeled);
+    cfg.remote_pause_after = 0; // every case asks the node (the pause is tested on its own)
     let deadline = cfg.remote_deadline_s;
     let transport = cfg.modeled.transport_s;
     let mut c = core(cfg);

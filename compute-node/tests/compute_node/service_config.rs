@@ -145,7 +145,12 @@ fn resolve(args: &[&str]) -> Result<ComputeNodeConfig, ConfigError> {
 
 #[test]
 fn the_command_line_overrides_the_config_file() {
-    assert_eq!(resolve(&[]).unwrap(), ComputeNodeConfig::default());
+    // Without a file: the built-in system file's [compute_node] with [system] (its problem).
+    let (system, _): (ComputeNodeConfig, _) =
+        atoc_bus::system::load_service(None, "compute_node", atoc_bus::system::COMPUTE_NODE)
+            .unwrap();
+    assert_eq!(resolve(&[]).unwrap(), system);
+    assert_eq!(system.nmpc.weights.r_right, 0.1);
 
     let dir = std::env::temp_dir().join(format!("atoc-compute-node-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -8,6 +8,7 @@ use clap::Args;
 
 use super::config::WorldSimConfig;
 use super::error::ServiceError;
+use crate::config::RobotConfig;
 use crate::scenario::resolve_relative;
 
 /// Flags that override fields of the config file.
@@ -16,8 +17,8 @@ pub struct WorldSimOverrides {
     /// Built-in scenario name or scenario TOML file (overrides world.scenario).
     #[arg(long, value_name = "NAME|FILE")]
     pub scenario: Option<String>,
-    /// lockstep | realtime (overrides clock).
-    #[arg(long)]
+    /// lockstep | realtime (overrides clock; the agents take the same variable).
+    #[arg(long, env = "ATOC_CLOCK")]
     pub clock: Option<ClockMode>,
     /// World seed (overrides world.seed).
     #[arg(long)]
@@ -25,6 +26,10 @@ pub struct WorldSimOverrides {
     /// Simulated duration in seconds (overrides duration_s).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// The robots: `auto` (one per agent live on the world at start, sets auto_robots) or
+    /// ids separated by commas (each like the first `[[world.robot]]`).
+    #[arg(long, env = "ATOC_ROBOTS", value_name = "auto|ID,ID,...")]
+    pub robots: Option<String>,
 }
 
 impl WorldSimOverrides {
@@ -41,6 +46,21 @@ impl WorldSimOverrides {
         if let Some(d) = self.duration_s {
             cfg.duration_s = Some(d);
         }
+        match self.robots.as_deref().map(str::trim) {
+            None => {}
+            Some("auto") => cfg.auto_robots = true,
+            Some(list) => {
+                let template = cfg.world.robots.first().cloned().unwrap_or_default();
+                cfg.auto_robots = false;
+                cfg.world.robots = list
+                    .split(',')
+                    .map(|id| RobotConfig {
+                        id: id.trim().to_string(),
+                        ..template.clone()
+                    })
+                    .collect();
+            }
+        }
     }
 }
 
@@ -52,7 +72,8 @@ impl WorldSimConfig {
         args: &ServiceArgs,
         overrides: &WorldSimOverrides,
     ) -> Result<Self, ServiceError> {
-        let mut cfg: Self = args.load_config()?;
+        let (mut cfg, _world): (Self, _) =
+            args.load_service_config("world_sim", atoc_bus::system::WORLD_SIM)?;
         if let Some(dir) = args.config.as_deref().and_then(Path::parent) {
             cfg.world.scenario = resolve_relative(&cfg.world.scenario, dir);
         }

@@ -8,6 +8,13 @@
 //! startup_wait_s = 10.0        # wall wait for agents and a compute node before tick 0
 //! # duration_s = 30.0          # default: the scenario's duration
 //! realtime_factor = 1.0        # realtime: simulated seconds per wall second
+//! command_timeout_s = 0.2      # the robots' motor-controller watchdog (0: off)
+//! progress_every_s = 10.0      # an info log of the chase's score so far (0: none)
+//! auto_robots = false          # true: one robot per agent live at start (--robots auto)
+//!
+//! [score]                      # crate::score::ScoreConfig
+//! transient_s = 5.0
+//! heading_min_speed_mps = 0.1
 //!
 //! [world]                      # crate::config::WorldConfig (world_id, seed, scenario, ...)
 //! world_id = "default"
@@ -26,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use super::error::ServiceError;
 use crate::config::WorldConfig;
 use crate::scenario::Scenario;
+use crate::score::ScoreConfig;
 
 fn default_truth_rate() -> u32 {
     100
@@ -42,6 +50,12 @@ fn default_startup_wait() -> f64 {
 }
 fn one() -> f64 {
     1.0
+}
+fn default_command_timeout() -> f64 {
+    0.2
+}
+fn default_progress() -> f64 {
+    10.0
 }
 
 /// Longest run accepted \[s\] (a year: far from the u64 nanosecond limit of 584 years).
@@ -75,6 +89,21 @@ pub struct WorldSimConfig {
     /// Realtime: simulated seconds per wall second (default 1).
     #[serde(default = "one")]
     pub realtime_factor: f64,
+    /// The watchdog of each robot's motor controller \[s\] (default 0.2 = 5 periods): once a
+    /// robot has had a command, if no newer one is stamped within this simulated time its
+    /// wheel set-points go to zero until the next (a robot never drives on a stale command).
+    /// 0 turns it off.
+    #[serde(default = "default_command_timeout")]
+    pub command_timeout_s: f64,
+    /// Simulated seconds between progress logs (info: the score so far); 0: none.
+    #[serde(default = "default_progress")]
+    pub progress_every_s: f64,
+    /// Simulate one robot per agent live on the world at start (ids sorted, each with the
+    /// default robot of `[[world.robot]]`), instead of the configured robots.
+    #[serde(default)]
+    pub auto_robots: bool,
+    #[serde(default)]
+    pub score: ScoreConfig,
 }
 
 impl Default for WorldSimConfig {
@@ -88,6 +117,10 @@ impl Default for WorldSimConfig {
             startup_wait_s: default_startup_wait(),
             duration_s: None,
             realtime_factor: 1.0,
+            command_timeout_s: default_command_timeout(),
+            progress_every_s: default_progress(),
+            auto_robots: false,
+            score: ScoreConfig::default(),
         }
     }
 }
@@ -137,6 +170,13 @@ impl WorldSimConfig {
         let timeout = positive("lockstep_timeout_s", self.lockstep_timeout_s)?;
         let wait = non_negative("startup_wait_s", self.startup_wait_s)?;
         positive("realtime_factor", self.realtime_factor)?;
+        non_negative("command_timeout_s", self.command_timeout_s)?;
+        non_negative("progress_every_s", self.progress_every_s)?;
+        non_negative("score.transient_s", self.score.transient_s)?;
+        non_negative(
+            "score.heading_min_speed_mps",
+            self.score.heading_min_speed_mps,
+        )?;
         if let Some(d) = self.duration_s {
             positive("duration_s", d)?;
         }

@@ -19,6 +19,10 @@
 //! Lockstep runs with the same seed and the same commands are bit-identical as long as no
 //! deadline is missed (a command arriving after its timeout lands at a wall-dependent time).
 //!
+//! Every truth sample is scored ([`crate::score`]: position and heading-alignment error per
+//! robot, in the report and logged every `progress_every_s`), and each robot has a command
+//! watchdog (`command_timeout_s`): a robot left without fresh commands stops its wheels.
+//!
 //! Before tick 0 the service declares `alive/world-sim/<world>`, subscribes to `ugv/*/cmd`,
 //! and waits up to `startup_wait_s` for the agents and a compute node (module `peers`).
 
@@ -31,6 +35,7 @@ mod publish;
 pub mod report;
 mod run;
 mod shutdown;
+mod watchdog;
 
 pub use args::WorldSimOverrides;
 pub use commands::{CommandGate, Rejection};

@@ -2,6 +2,10 @@
 //! one compute node (`alive/compute-node/*`), so the first periods are not lost to start-up
 //! order. A liveliness subscriber with history sees the tokens already declared and those
 //! that come later; after the wait the run starts anyway, with a warning naming who is missing.
+//!
+//! With no configured robots (`auto_robots`) the robots are the agents themselves: the wait
+//! ends once at least one agent and one node are up and no agent has come or gone for
+//! [`AUTO_SETTLE`].
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
@@ -13,6 +17,9 @@ use zenoh::sample::SampleKind;
 
 use super::error::ServiceError;
 use super::shutdown::shutdown_requested;
+
+/// `auto_robots`: how long the set of live agents must stay unchanged before the run starts.
+pub(crate) const AUTO_SETTLE: Duration = Duration::from_secs(2);
 
 /// Who was seen alive when the wait ended.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -34,13 +41,17 @@ impl Peers {
     fn complete(&self, robots: &[Id]) -> bool {
         self.missing_agents(robots).is_empty() && !self.nodes.is_empty()
     }
+    /// `auto_robots`: someone to simulate and a node, settled.
+    fn settled(&self, since: tokio::time::Instant) -> bool {
+        !self.agents.is_empty() && !self.nodes.is_empty() && since.elapsed() >= AUTO_SETTLE
+    }
 }
 
-/// Returns when every robot has an agent and a compute node is up, after `wait`, or on
-/// shutdown.
+/// Returns when every robot has an agent and a compute node is up (with `robots` `None`: when
+/// the live agents have settled), after `wait`, or on shutdown.
 pub(crate) async fn wait_for_peers(
     bus: &Bus,
-    robots: &[Id],
+    robots: Option<&[Id]>,
     wait: Duration,
     shutdown: &mut watch::Receiver<bool>,
 ) -> Result<Peers, ServiceError> {
@@ -57,12 +68,19 @@ pub(crate) async fn wait_for_peers(
         .await
         .map_err(ServiceError::zenoh)?;
     let deadline = tokio::time::Instant::now() + wait;
-    while !peers.complete(robots) {
+    let mut changed = tokio::time::Instant::now();
+    let done = |p: &Peers, since| match robots {
+        Some(r) => p.complete(r),
+        None => p.settled(since),
+    };
+    while !done(&peers, changed) {
+        let settle = changed + AUTO_SETTLE;
         let sample = tokio::select! {
             s = sub.recv_async() => match s {
                 Ok(s) => s,
                 Err(_) => break,
             },
+            _ = tokio::time::sleep_until(settle), if robots.is_none() => continue,
             _ = tokio::time::sleep_until(deadline) => break,
             _ = shutdown_requested(shutdown) => break,
         };
@@ -84,7 +102,12 @@ pub(crate) async fn wait_for_peers(
                 set.remove(&id);
             }
         }
+        if role == Role::Agent {
+            changed = tokio::time::Instant::now();
+        }
     }
+    let auto: Vec<Id> = peers.agents.iter().cloned().collect();
+    let robots = robots.unwrap_or(&auto);
     if *shutdown.borrow() {
         tracing::debug!("shutdown while waiting for peers");
     } else if peers.complete(robots) {

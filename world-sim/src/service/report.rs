@@ -3,6 +3,8 @@
 use std::collections::BTreeMap;
 
 use atoc_protocol::ClockMode;
+
+use crate::score::ChaseScore;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -36,4 +38,34 @@ pub struct WorldReport {
     /// When an agent was missing at start: agents seen live on other worlds, by world.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub agents_on_other_worlds: BTreeMap<String, Vec<String>>,
+    /// The chase per robot, from every truth sample after the transient (`[score]`).
+    #[serde(default)]
+    pub scores: BTreeMap<String, ChaseScore>,
+    /// Times each robot's command watchdog stopped its wheels.
+    #[serde(default)]
+    pub watchdog_stops: BTreeMap<String, u64>,
+}
+
+impl WorldReport {
+    /// Position error RMS over every robot's samples (NaN with none).
+    pub fn position_error_rms_m(&self) -> f64 {
+        crate::score::pooled_rms(self.scores.values(), |s| {
+            (s.position_error_rms_m, s.samples)
+        })
+    }
+
+    /// Heading alignment RMS over every robot's samples (NaN with none).
+    pub fn heading_error_rms_rad(&self) -> f64 {
+        crate::score::pooled_rms(self.scores.values(), |s| {
+            (s.heading_error_rms_rad, s.heading_samples)
+        })
+    }
+
+    /// The largest position error of any robot \[m\].
+    pub fn position_error_max_m(&self) -> f64 {
+        self.scores
+            .values()
+            .map(|s| s.position_error_max_m)
+            .fold(0.0, f64::max)
+    }
 }

@@ -15,8 +15,23 @@ use super::peers;
 use super::publish::Publishers;
 use super::report::WorldReport;
 use super::shutdown::shutdown_requested;
+use super::watchdog::Watchdog;
+use crate::config::{RobotConfig, WorldConfig};
 use crate::scenario::{Scenario, load_scenario};
+use crate::score::{ChaseMetrics, ChaseScore};
 use crate::world::World;
+use atoc_control::time::{ns_to_s, s_to_ns};
+
+fn robot_ids(world: &WorldConfig) -> Result<Vec<Id>, ServiceError> {
+    world
+        .robots
+        .iter()
+        .map(|r| {
+            Id::new(r.id.as_str())
+                .map_err(|e| ServiceError::invalid(format!("robot id {:?}: {e}", r.id)))
+        })
+        .collect()
+}
 
 /// Run the world named by `cfg.world.scenario` (built-in name or TOML file) until its end or
 /// `true` on `shutdown`.
@@ -44,39 +59,67 @@ pub async fn run_with_scenario(
             config: cfg.world.world_id.clone(),
         });
     }
-    let robots = cfg
-        .world
-        .robots
-        .iter()
-        .map(|r| {
-            Id::new(r.id.as_str())
-                .map_err(|e| ServiceError::invalid(format!("robot id {:?}: {e}", r.id)))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
     let duration_ns = cfg.duration_ns(&scenario)?;
     let last_step = duration_ns.div_ceil(timing.period_ns);
     let scenario_name = scenario.name().to_string();
-    let world = World::new(cfg.world.clone(), scenario)?;
+    let mut world_cfg = cfg.world.clone();
+    let configured = if cfg.auto_robots {
+        None
+    } else {
+        Some(robot_ids(&world_cfg)?)
+    };
 
     let _token = bus.declare_alive(Role::WorldSim, &world_id).await?;
     let (_subscriber, inbox) = commands::subscribe(&bus).await?;
-    let publishers = Publishers::declare(&bus, &robots).await?;
     tracing::info!(
         world = %world_id,
         scenario = %scenario_name,
         clock = %cfg.clock,
         periods = last_step,
         period_ns = timing.period_ns,
-        robots = robots.len(),
+        robots = configured.as_ref().map_or_else(|| "auto".to_string(), |r| r.len().to_string()),
         "world-sim ready"
     );
 
     let startup = Instant::now();
-    let peers = peers::wait_for_peers(&bus, &robots, timing.startup_wait, &mut shutdown).await?;
+    let peers = peers::wait_for_peers(
+        &bus,
+        configured.as_deref(),
+        timing.startup_wait,
+        &mut shutdown,
+    )
+    .await?;
     let startup_wall_s = startup.elapsed().as_secs_f64();
+    let robots = match configured {
+        Some(r) => r,
+        None => {
+            if peers.agents.is_empty() {
+                return Err(ServiceError::invalid(format!(
+                    "auto_robots: no agent live on world {world_id} after {:.1} s",
+                    timing.startup_wait.as_secs_f64()
+                )));
+            }
+            let template = world_cfg.robots.first().cloned().unwrap_or_default();
+            world_cfg.robots = peers
+                .agents
+                .iter()
+                .map(|id| RobotConfig {
+                    id: id.to_string(),
+                    ..template.clone()
+                })
+                .collect();
+            tracing::info!(robots = ?world_cfg.robots.iter().map(|r| &r.id).collect::<Vec<_>>(), "robots from the live agents");
+            peers.agents.iter().cloned().collect()
+        }
+    };
+    let world = World::new(world_cfg, scenario)?;
+    let publishers = Publishers::declare(&bus, &robots).await?;
 
     let mut sim = Sim {
         missed: vec![0; robots.len()],
+        scores: vec![ChaseMetrics::from_config(&cfg.score); robots.len()],
+        watchdog: Watchdog::new(robots.len(), s_to_ns(cfg.command_timeout_s)),
+        progress_every_ns: s_to_ns(cfg.progress_every_s),
         gate: CommandGate::new(bus.keys().clone(), robots),
         world,
         publishers,
@@ -98,13 +141,7 @@ pub async fn run_with_scenario(
             .await?;
     }
     let wall_time_s = sim.start.elapsed().as_secs_f64();
-    let missed_deadlines: BTreeMap<String, u64> = sim
-        .gate
-        .robots()
-        .iter()
-        .zip(&sim.missed)
-        .map(|(r, m)| (r.to_string(), *m))
-        .collect();
+    let missed_deadlines = sim.per_robot(&sim.missed);
     let report = WorldReport {
         world_id: world_id.to_string(),
         scenario: scenario_name,
@@ -121,9 +158,12 @@ pub async fn run_with_scenario(
         encoder_readings: sim.encoder_readings,
         interrupted,
         agents_on_other_worlds: peers.agents_elsewhere,
+        scores: sim.scores_by_robot(),
+        watchdog_stops: sim.per_robot(&sim.watchdog.stops),
     };
     tracing::info!(
         steps = report.steps,
+        position_rms_m = report.position_error_rms_m(),
         sim_time_s = report.sim_time_s,
         wall_time_s = report.wall_time_s,
         missed = report.missed_deadlines_total,
@@ -146,6 +186,9 @@ struct Sim {
     /// Wall time of tick 0.
     start: Instant,
     missed: Vec<u64>,
+    scores: Vec<ChaseMetrics>,
+    watchdog: Watchdog,
+    progress_every_ns: u64,
     rejected: u64,
     applied: u64,
     truth_samples: u64,
@@ -179,6 +222,8 @@ impl Sim {
                 }
                 self.advance_to(t_k)?;
                 self.count_missed(k - 1);
+                self.watchdog_check(t_k);
+                self.log_progress(t_k);
             }
             self.publish_tick(k).await?;
             *steps += 1;
@@ -230,6 +275,7 @@ impl Sim {
                 return;
             }
         };
+        self.watchdog.fed(index, cmd.stamp_ns);
         let omega = [cmd.omega_dr_radps, cmd.omega_dl_radps];
         match self.world.apply_command_at(index, cmd.apply_at_ns(), omega) {
             Ok(()) => {
@@ -248,6 +294,17 @@ impl Sim {
         }
     }
 
+    /// At tick `t_ns`: a robot with no command stamped within the timeout stops its wheels.
+    fn watchdog_check(&mut self, t_ns: u64) {
+        for i in self.watchdog.trips(t_ns) {
+            let robot = &self.gate.robots()[i];
+            tracing::warn!(%robot, t_s = ns_to_s(t_ns), "watchdog: no fresh command, wheels to rest");
+            if let Err(e) = self.world.apply_command_at(i, t_ns, [0.0, 0.0]) {
+                tracing::warn!(%robot, error = %e, "the world refused the watchdog's stop");
+            }
+        }
+    }
+
     /// Period `k` is over: robots without its command missed it.
     fn count_missed(&mut self, k: u64) {
         let missing: Vec<usize> = self.gate.unanswered().collect();
@@ -262,11 +319,54 @@ impl Sim {
     }
 
     async fn publish_truth(&mut self) -> Result<(), ServiceError> {
-        self.publishers
-            .truth(&self.world.uav(), &self.world.ugvs())
-            .await?;
+        let (uav, ugvs) = (self.world.uav(), self.world.ugvs());
+        let t_s = ns_to_s(uav.t_ns);
+        let (p, v) = (uav.position_m, uav.velocity_mps);
+        for (m, g) in self.scores.iter_mut().zip(&ugvs) {
+            m.add(
+                t_s,
+                [p[0], p[1]],
+                [v[0], v[1]],
+                [g.state[0], g.state[1], g.state[2]],
+            );
+        }
+        self.publishers.truth(&uav, &ugvs).await?;
         self.truth_samples += 1;
         Ok(())
+    }
+
+    fn per_robot<T: Clone>(&self, values: &[T]) -> BTreeMap<String, T> {
+        self.gate
+            .robots()
+            .iter()
+            .zip(values)
+            .map(|(r, v)| (r.to_string(), v.clone()))
+            .collect()
+    }
+
+    fn scores_by_robot(&self) -> BTreeMap<String, ChaseScore> {
+        let scores: Vec<ChaseScore> = self.scores.iter().map(ChaseMetrics::score).collect();
+        self.per_robot(&scores)
+    }
+
+    /// Every `progress_every_s` of simulated time: the chase so far, at info.
+    fn log_progress(&self, t_ns: u64) {
+        if self.progress_every_ns == 0 || t_ns == 0 || !t_ns.is_multiple_of(self.progress_every_ns)
+        {
+            return;
+        }
+        for (i, robot) in self.gate.robots().iter().enumerate() {
+            let s = self.scores[i].score();
+            tracing::info!(
+                %robot,
+                t_s = %format_args!("{:.2}", ns_to_s(t_ns)),
+                position_rms_m = s.position_error_rms_m,
+                heading_rms_rad = s.heading_error_rms_rad,
+                missed = self.missed[i],
+                watchdog_stops = self.watchdog.stops[i],
+                "chase so far"
+            );
+        }
     }
 
     async fn publish_tick(&mut self, k: u64) -> Result<(), ServiceError> {

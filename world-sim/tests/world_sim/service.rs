@@ -16,24 +16,24 @@ use atoc_world_sim::service::{self, ServiceError, WorldReport, WorldSimConfig};
 use atoc_world_sim::{EncoderConfig, RobotConfig, Scenario, ScenarioError, World, WorldConfig};
 use tokio::sync::watch;
 
-const MS: u64 = 1_000_000;
+pub(crate) const MS: u64 = 1_000_000;
 /// Wall limit of any single await in these tests.
 const LIMIT: Duration = Duration::from_secs(30);
-const ROBOT: &str = "ugv0";
+pub(crate) const ROBOT: &str = "ugv0";
 
-async fn within<F: Future>(what: &str, f: F) -> F::Output {
+pub(crate) async fn within<F: Future>(what: &str, f: F) -> F::Output {
     tokio::time::timeout(LIMIT, f)
         .await
         .unwrap_or_else(|_| panic!("timed out: {what}"))
 }
 
-async fn open(args: ZenohArgs) -> zenoh::Session {
+pub(crate) async fn open(args: ZenohArgs) -> zenoh::Session {
     within("open", atoc_bus::open(args.to_zenoh_config().unwrap()))
         .await
         .unwrap()
 }
 
-fn bus(session: &zenoh::Session, world: &str) -> Bus {
+pub(crate) fn bus(session: &zenoh::Session, world: &str) -> Bus {
     Bus::new(
         session.clone(),
         Keys::new(world).unwrap(),
@@ -42,7 +42,7 @@ fn bus(session: &zenoh::Session, world: &str) -> Bus {
 }
 
 /// A short lockstep run of the gentle scenario with one robot.
-fn config(world: &str, duration_s: f64) -> WorldSimConfig {
+pub(crate) fn config(world: &str, duration_s: f64) -> WorldSimConfig {
     WorldSimConfig {
         world: WorldConfig {
             world_id: world.into(),
@@ -58,7 +58,7 @@ fn config(world: &str, duration_s: f64) -> WorldSimConfig {
 }
 
 /// Spawn the service; returns its join handle and the shutdown sender.
-fn spawn_sim(
+pub(crate) fn spawn_sim(
     bus: Bus,
     cfg: WorldSimConfig,
 ) -> (
@@ -69,12 +69,14 @@ fn spawn_sim(
     (tokio::spawn(service::run(bus, cfg, rx)), tx)
 }
 
-async fn finish(h: tokio::task::JoinHandle<Result<WorldReport, ServiceError>>) -> WorldReport {
+pub(crate) async fn finish(
+    h: tokio::task::JoinHandle<Result<WorldReport, ServiceError>>,
+) -> WorldReport {
     within("the sim to finish", h).await.unwrap().unwrap()
 }
 
 /// What a subscriber to truth, encoders and the clock saw, in arrival order.
-async fn drain(inbox: &mut atoc_bus::Inbox) -> Vec<(String, Message)> {
+pub(crate) async fn drain(inbox: &mut atoc_bus::Inbox) -> Vec<(String, Message)> {
     let mut out = Vec::new();
     while let Some(r) = inbox.try_recv() {
         out.push((r.key, r.msg));
@@ -82,7 +84,7 @@ async fn drain(inbox: &mut atoc_bus::Inbox) -> Vec<(String, Message)> {
     out
 }
 
-async fn observe(b: &Bus) -> atoc_bus::Inbox {
+pub(crate) async fn observe(b: &Bus) -> atoc_bus::Inbox {
     let k = b.keys();
     within(
         "subscribe",
@@ -93,10 +95,10 @@ async fn observe(b: &Bus) -> atoc_bus::Inbox {
 }
 
 /// Wheel set-points and delay (ns) a scripted agent sends for step k; `None` = skip.
-type Script = fn(u64) -> Option<([f64; 2], u64)>;
+pub(crate) type Script = fn(u64) -> Option<([f64; 2], u64)>;
 
 #[derive(Debug, Default)]
-struct AgentLog {
+pub(crate) struct AgentLog {
     ticks: Vec<ClockTick>,
     /// A tick found already queued right after one was received (the sim did not wait).
     saw_queued_tick: bool,
@@ -105,7 +107,7 @@ struct AgentLog {
 /// A fake agent: subscribes to the clock (before returning, so it cannot miss tick 0), then
 /// on each tick, after `think` of wall time, sends the scripted command stamped with the
 /// tick. Its task ends after the tick of `last_step`.
-async fn start_agent(
+pub(crate) async fn start_agent(
     b: Bus,
     last_step: u64,
     think: Duration,
@@ -154,7 +156,7 @@ async fn agent_loop(
     }
 }
 
-fn truth_ugvs(msgs: &[(String, Message)]) -> Vec<TruthUgv> {
+pub(crate) fn truth_ugvs(msgs: &[(String, Message)]) -> Vec<TruthUgv> {
     msgs.iter()
         .filter_map(|(_, m)| match m {
             Message::TruthUgv(t) => Some(t.clone()),
@@ -758,19 +760,19 @@ fn a_scenario_file_path_loads() {
 
 /// The binary's command line, as `src/main.rs` declares it.
 #[derive(clap::Parser)]
-struct Cli {
+pub(crate) struct Cli {
     #[command(flatten)]
     service: atoc_bus::ServiceArgs,
     #[command(flatten)]
     overrides: atoc_world_sim::WorldSimOverrides,
 }
 
-fn cli(args: &[&str]) -> Cli {
+pub(crate) fn cli(args: &[&str]) -> Cli {
     use clap::Parser;
     Cli::try_parse_from(std::iter::once("world-sim").chain(args.iter().copied())).unwrap()
 }
 
-fn resolve(cli: &Cli) -> Result<WorldSimConfig, ServiceError> {
+pub(crate) fn resolve(cli: &Cli) -> Result<WorldSimConfig, ServiceError> {
     WorldSimConfig::resolve(&cli.service, &cli.overrides)
 }
 

@@ -1,7 +1,29 @@
-//! Scoring a chase from the truth streams: planar distance between the quadrotor's ground
-//! projection and the robot, and heading alignment modulo π (Problem 5.1.1: 5.1.5a, 5.1.5b).
+//! Scoring a chase from the truth: planar distance between the quadrotor's ground projection
+//! and the robot, and heading alignment modulo π (Problem 5.1.1: 5.1.5a, 5.1.5b). world-sim
+//! scores every truth sample it publishes, so a chase is scored the same way in one process,
+//! across processes and in containers.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// How a chase is scored (the `[score]` table of world-sim's configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScoreConfig {
+    /// Errors count from this simulated time on \[s\] (default 5: the start-up transient).
+    pub transient_s: f64,
+    /// Below this planar target speed the heading of motion is undefined and not scored
+    /// \[m/s\] (default 0.1).
+    pub heading_min_speed_mps: f64,
+}
+
+impl Default for ScoreConfig {
+    fn default() -> Self {
+        Self {
+            transient_s: 5.0,
+            heading_min_speed_mps: 0.1,
+        }
+    }
+}
 
 /// Heading alignment error modulo π, in [−π/2, π/2): 0 when the robot is aligned with the
 /// target's direction of motion either way round (5.1.5b).
@@ -24,16 +46,27 @@ pub struct ChaseMetrics {
     head_n: u64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+/// JSON has no NaN: an RMS of no samples is written `null` and read back as NaN.
+fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ChaseScore {
+    #[serde(deserialize_with = "nan_from_null")]
     pub position_error_rms_m: f64,
     pub position_error_max_m: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     pub heading_error_rms_rad: f64,
     pub samples: u64,
     pub heading_samples: u64,
 }
 
 impl ChaseMetrics {
+    pub fn from_config(c: &ScoreConfig) -> Self {
+        Self::new(c.transient_s, c.heading_min_speed_mps)
+    }
+
     pub fn new(transient_s: f64, min_speed_mps: f64) -> Self {
         Self {
             transient_s,
@@ -92,6 +125,26 @@ impl ChaseMetrics {
     }
 }
 
+/// The RMS over all samples of several RMS figures, each `(rms, samples)`; NaN with none.
+pub fn pooled_rms<'a>(
+    scores: impl IntoIterator<Item = &'a ChaseScore>,
+    pick: impl Fn(&ChaseScore) -> (f64, u64),
+) -> f64 {
+    let (mut sum, mut n) = (0.0, 0u64);
+    for s in scores {
+        let (rms, k) = pick(s);
+        if k > 0 {
+            sum += rms * rms * k as f64;
+            n += k;
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -123,5 +176,34 @@ mod tests {
         // Heading counted only while the target moves.
         assert_eq!(s.heading_samples, 1);
         assert!((s.heading_error_rms_rad - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_empty_score_survives_json() {
+        let s = ChaseMetrics::new(0.0, 0.1).score();
+        let text = serde_json::to_string(&s).unwrap();
+        assert!(text.contains("\"position_error_rms_m\":null"), "{text}");
+        let back: ChaseScore = serde_json::from_str(&text).unwrap();
+        assert!(back.position_error_rms_m.is_nan() && back.heading_error_rms_rad.is_nan());
+        assert_eq!(back.samples, 0);
+    }
+
+    #[test]
+    fn pooled_rms_weights_by_samples() {
+        let a = ChaseScore {
+            position_error_rms_m: 0.3,
+            position_error_max_m: 0.5,
+            heading_error_rms_rad: 0.0,
+            samples: 1,
+            heading_samples: 0,
+        };
+        let b = ChaseScore {
+            position_error_rms_m: 0.1,
+            samples: 3,
+            ..a.clone()
+        };
+        let p = pooled_rms([&a, &b], |s| (s.position_error_rms_m, s.samples));
+        assert!((p - ((0.09 + 3.0 * 0.01) / 4.0f64).sqrt()).abs() < 1e-12);
+        assert!(pooled_rms([&a], |s| (s.heading_error_rms_rad, s.heading_samples)).is_nan());
     }
 }

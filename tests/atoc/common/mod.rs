@@ -10,3 +10,7 @@ pub fn atoc(args: &[&str]) -> Output {
         .output()
         .expect("run atoc")
 }
+
+pub mod fault_proxy;
+pub mod netns;
+pub mod procs;
