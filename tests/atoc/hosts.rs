@@ -24,10 +24,10 @@ const BEGIN: &str = "<!-- hosts:begin -->";
 const END: &str = "<!-- hosts:end -->";
 /// What each host of the recipe runs, in order (host 1 first).
 const PROGRAMS: [&str; 4] = ["atoc", "compute-node", "agent", "world-sim"];
-/// Bound on the robot's position error RMS when the report is scored. The chase across
-/// processes scores 0.053 m on the thesis scenario, on loopback as here (the in-process
-/// `atoc run` 0.016 m): 0.05 m would fail for reasons that have nothing to do with hosts.
-const POSITION_RMS_BOUND_M: f64 = 0.10;
+/// Bound on the robot's position error RMS. Every service reads the built-in system file, so
+/// the chase across hosts is the in-process `atoc run` one (0.016 m on the thesis scenario;
+/// 0.053 m before, when each service took its library defaults).
+const POSITION_RMS_BOUND_M: f64 = 0.03;
 
 /// One host's line of the recipe.
 #[derive(Debug)]
