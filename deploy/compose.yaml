@@ -37,8 +37,9 @@ x-env: &env
   # world-sim's clock and the agents' (the compute nodes ignore it).
   ATOC_CLOCK: ${ATOC_CLOCK:-realtime}
   RUST_LOG: ${RUST_LOG:-warn}
-  # Every service will read the one system-wide file (to be switched on):
-  # ATOC_CONFIG: /etc/atoc/system.toml
+  # The system's one configuration (deploy/config/system.toml, mounted): edit it and `up`
+  # again, no rebuild. The images hold the same file built in.
+  ATOC_CONFIG: ${ATOC_CONFIG:-/etc/atoc/system.toml}
 
 # `atoc health` (exit 0 when the service's liveliness token is live, within 2 s) every 2 s.
 x-health: &health
@@ -74,9 +75,6 @@ services:
     environment:
       ATOC_WORLD: ${ATOC_WORLD:-default}
       RUST_LOG: ${RUST_LOG:-warn}
-    # `atoc router` stops on Ctrl-C (SIGINT) only: compose's default SIGTERM would wait out
-    # the grace period and SIGKILL it.
-    stop_signal: SIGINT
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "router", "--id", "router0",
@@ -86,10 +84,8 @@ services:
 
   node0:
     <<: *client
-    # compute-node has no camera-id flag (the configuration's `camera_id`, default cam0):
-    # node1 runs without a camera rather than publish the same camera's estimates twice.
-    # TODO: give node1 its own camera (cam1) once compute-node takes one on the command line.
-    command: ["/usr/local/bin/compute-node", "--node", "node0"]
+    # Each node has its camera (cam0, cam1) and its pool; the agents take either camera.
+    command: ["/usr/local/bin/compute-node", "--node", "node0", "--camera-id", "cam0"]
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "compute-node", "--id", "node0",
@@ -97,7 +93,7 @@ services:
 
   node1:
     <<: *client
-    command: ["/usr/local/bin/compute-node", "--node", "node1", "--no-camera"]
+    command: ["/usr/local/bin/compute-node", "--node", "node1", "--camera-id", "cam1"]
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "compute-node", "--id", "node1",

@@ -46,10 +46,10 @@ pub fn run(args: RouterArgs) -> anyhow::Result<()> {
         tracing::info!(listen = ?zargs.listen, zid = %session.zid(), "router up");
         match args.run_for_s {
             Some(s) => tokio::time::sleep(std::time::Duration::from_secs_f64(s)).await,
+            // SIGINT or SIGTERM (a container's stop).
             None => {
-                tokio::signal::ctrl_c()
-                    .await
-                    .context("waiting for Ctrl-C")?;
+                let mut stop = atoc_bus::binary::stop_on_signals();
+                let _ = stop.wait_for(|s| *s).await;
             }
         }
         session

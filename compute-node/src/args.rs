@@ -14,6 +14,9 @@ pub struct ComputeNodeOverrides {
     /// Node id (overrides the configuration's `node`).
     #[arg(long, env = "ATOC_NODE")]
     pub node: Option<String>,
+    /// Camera id (overrides `camera_id`): each node's camera needs its own.
+    #[arg(long, env = "ATOC_CAMERA_ID")]
+    pub camera_id: Option<String>,
     /// Solver threads (overrides the configuration; default one per core).
     #[arg(long)]
     pub workers: Option<usize>,
@@ -30,6 +33,12 @@ impl ComputeNodeOverrides {
         if let Some(node) = &self.node {
             cfg.node = Id::new(node.clone()).map_err(|e| ConfigError::Invalid {
                 field: "node",
+                reason: e.to_string(),
+            })?;
+        }
+        if let Some(c) = &self.camera_id {
+            cfg.camera_id = Id::new(c.clone()).map_err(|e| ConfigError::Invalid {
+                field: "camera_id",
                 reason: e.to_string(),
             })?;
         }

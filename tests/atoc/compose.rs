@@ -457,9 +457,10 @@ fn compose_chase_runs_to_the_end_and_reports() {
     assert_eq!(steps, periods + 1, "ticks k = 0..=K");
     assert_eq!(report["interrupted"], Value::Bool(false));
     assert!(applied > 0, "the agent's commands reached the world");
-    // Realtime on two cores shared by five containers, and an `atoc health` process started
-    // in each of four of them every 2 s: a period's command may now and then arrive after the
-    // next tick. 2 % of the periods (10 of 500) is far above what runs here show (0–2).
+    // Realtime on two cores shared by five containers, each starting an `atoc health`
+    // process every 2 s: a period's command may now and then arrive after the next tick.
+    // 2 % of the periods (10 of 500) is well above what runs here show (0 in 20 s runs, 1–6
+    // in 60 s ones) and far below a chase gone wrong.
     assert!(
         missed <= periods / 50,
         "missed deadlines {missed} > {} (2 % of {periods} periods)",

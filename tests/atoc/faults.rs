@@ -114,11 +114,6 @@ impl RunDir {
     fn file(&self, name: &str) -> PathBuf {
         self.0.join(name)
     }
-    fn write(&self, name: &str, text: &str) -> String {
-        let p = self.file(name);
-        std::fs::write(&p, text).expect("writing a config");
-        p.display().to_string()
-    }
     fn read(&self, name: &str) -> String {
         std::fs::read_to_string(self.file(name)).unwrap_or_default()
     }
@@ -389,11 +384,9 @@ async fn chase(setup: Setup, world: &str, dir: &RunDir, procs: &mut Procs) -> Re
 
     let client = ["--mode", "client", "--connect", &endpoint, "--world", world];
     let node_ids: Vec<String> = (0..setup.nodes).map(|i| format!("node{i}")).collect();
+    // Every service takes the built-in system file (one problem); flags name the parts.
     for (i, id) in node_ids.iter().enumerate() {
-        let cfg = dir.write(
-            &format!("{id}.toml"),
-            &format!("node = \"{id}\"\ncamera_id = \"cam{i}\"\nseed = {i}\n"),
-        );
+        let cam = format!("cam{i}");
         let args = [
             "--mode",
             "client",
@@ -401,18 +394,17 @@ async fn chase(setup: Setup, world: &str, dir: &RunDir, procs: &mut Procs) -> Re
             &node_endpoint,
             "--world",
             world,
-            "--config",
-            &cfg,
+            "--camera-id",
+            &cam,
             "--node",
             id,
         ];
         spawn(procs, dir, id, "compute-node", &args);
     }
-    let agent_cfg = dir.write("agent.toml", "clock = \"realtime\"\n");
     let mut agent_args = client.to_vec();
     agent_args.extend([
-        "--config",
-        &agent_cfg,
+        "--clock",
+        "realtime",
         "--robot",
         ROBOT,
         "--placement",
