@@ -80,6 +80,8 @@ pub type ReplyFn<T> = dyn Fn(T, WireFormat, SolveReply) + Send + Sync;
 struct Queue<T> {
     jobs: VecDeque<Job<T>>,
     closed: bool,
+    /// The most jobs ever waiting at once (the job just queued included).
+    depth_max: usize,
 }
 
 pub(crate) struct Shared<T> {
@@ -177,6 +179,7 @@ impl<T: Send + 'static> Pool<T> {
             queue: Mutex::new(Queue {
                 jobs: VecDeque::with_capacity(cfg.capacity),
                 closed: false,
+                depth_max: 0,
             }),
             ready: Condvar::new(),
             busy_workers: AtomicU32::new(0),
@@ -217,6 +220,7 @@ impl<T: Send + 'static> Pool<T> {
             return Err(Busy { job, queue_len });
         }
         q.jobs.push_back(job);
+        q.depth_max = q.depth_max.max(q.jobs.len());
         drop(q);
         self.shared.ready.notify_one();
         Ok(())
@@ -321,6 +325,7 @@ impl<T: Send + 'static> Pool<T> {
             expired: Counters::get(&c.expired),
             solver_errors: Counters::get(&c.solver_errors),
             problem_mismatch: Counters::get(&c.problem_mismatch),
+            queue_depth_max: s.lock().depth_max,
             per_horizon: s.times.lock().unwrap_or_else(|p| p.into_inner()).snapshot(),
         }
     }

@@ -122,5 +122,8 @@ pub struct PoolReport {
     /// Requests for another problem than this node's (weights, bounds, model, ...).
     #[serde(default)]
     pub problem_mismatch: u64,
+    /// The most requests ever waiting for a worker at once.
+    #[serde(default)]
+    pub queue_depth_max: usize,
     pub per_horizon: Vec<HorizonStats>,
 }

@@ -241,6 +241,10 @@ fn a_full_queue_answers_busy_at_once_and_load_shows_it() {
     }
     let report = pool.shutdown();
     assert_eq!((report.solved, report.busy, report.rejected), (2, 20, 0));
+    assert_eq!(
+        report.queue_depth_max, 1,
+        "one waiting at a time, the refused never queued"
+    );
 }
 
 #[test]
