@@ -16,8 +16,10 @@
 #   ATOC_HORIZON     the agents' fixed horizon N (default 30)
 #   ATOC_WORLD       world id (default `default`)
 #   ATOC_FORMAT      payload format postcard | json (default postcard)
-#   ATOC_WORLD_SIM_LOG  world-sim's log filter (default info)
-#   RUST_LOG         every other service's log filter (default warn)
+#   ATOC_WORLD_SIM_LOG  world-sim's log filter (default info,zenoh=error)
+#   RUST_LOG         every other service's log filter (default warn,zenoh=error: zenoh warns on
+#                    every reply past its deadline, and under load that logging costs the CPU
+#                    the chase needs: a fleet run missed 628 periods with it, 202 without)
 #
 # The images have no shell: every command and healthcheck is exec form.
 
@@ -36,7 +38,7 @@ x-env: &env
   ATOC_FORMAT: ${ATOC_FORMAT:-postcard}
   # world-sim's clock and the agents' (the compute nodes ignore it).
   ATOC_CLOCK: ${ATOC_CLOCK:-realtime}
-  RUST_LOG: ${RUST_LOG:-warn}
+  RUST_LOG: ${RUST_LOG:-warn,zenoh=error}
   # The system's one configuration (deploy/config/system.toml, mounted): edit it and `up`
   # again, no rebuild. The images hold the same file built in.
   ATOC_CONFIG: ${ATOC_CONFIG:-/etc/atoc/system.toml}
@@ -74,7 +76,7 @@ services:
     command: ["/usr/local/bin/atoc", "router", "--listen", "tcp/0.0.0.0:7447"]
     environment:
       ATOC_WORLD: ${ATOC_WORLD:-default}
-      RUST_LOG: ${RUST_LOG:-warn}
+      RUST_LOG: ${RUST_LOG:-warn,zenoh=error}
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "router", "--id", "router0",
@@ -112,7 +114,7 @@ services:
     <<: *common
     environment:
       <<: *env
-      RUST_LOG: ${ATOC_WORLD_SIM_LOG:-info}
+      RUST_LOG: ${ATOC_WORLD_SIM_LOG:-info,zenoh=error}
     # `--robots auto`: one simulated robot per agent live on the world when the chase
     # starts (ugv0, and ugv1…ugv9 with the fleet profile), once their set has settled (2 s).
     command: ["/usr/local/bin/world-sim", "--scenario", "thesis", "--robots", "auto",
