@@ -159,6 +159,9 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
             .await
             .context("world-sim")?;
     let wall_s = started.elapsed().as_secs_f64();
+    // The world does not wait for the last tick's commands: let the agents serve it, then
+    // stop the services.
+    tokio::time::sleep(Duration::from_millis(50)).await;
     let _ = stop_tx.send(true);
     let limit = Duration::from_secs_f64(cfg.shutdown_timeout_s);
     let node_report = match tokio::time::timeout(limit, node).await {
