@@ -104,11 +104,4 @@ impl ServiceArgs {
     ) -> Result<(T, Option<String>), crate::ConfigFileError> {
         crate::system::load_service(self.config.as_deref(), name, shares)
     }
-
-    /// The configuration file's `T`, or `T::default()` without `--config`.
-    pub fn load_config<T: serde::de::DeserializeOwned + Default>(
-        &self,
-    ) -> Result<T, crate::ConfigFileError> {
-        crate::config_file::load_toml(self.config.as_deref())
-    }
 }

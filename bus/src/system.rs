@@ -42,60 +42,31 @@ pub struct Share {
     pub into: &'static [&'static str],
 }
 
+const fn share(key: &'static str, into: &'static [&'static str]) -> Share {
+    Share { key, into }
+}
+
 /// World-sim keeps T_s as `control_period_s` and the world id in `[world]`.
 pub const WORLD_SIM: &[Share] = &[
-    Share {
-        key: "world_id",
-        into: &["world", "world_id"],
-    },
-    Share {
-        key: "clock",
-        into: &["clock"],
-    },
-    Share {
-        key: "ts_s",
-        into: &["control_period_s"],
-    },
+    share("world_id", &["world", "world_id"]),
+    share("clock", &["clock"]),
+    share("ts_s", &["control_period_s"]),
 ];
 
 /// A compute node solves the agents' problem (its own `[nmpc]` keeps its capacity only).
 pub const COMPUTE_NODE: &[Share] = &[
-    Share {
-        key: "ts_s",
-        into: &["nmpc", "ts_s"],
-    },
-    Share {
-        key: "nmpc",
-        into: &["nmpc"],
-    },
-    Share {
-        key: "ddr",
-        into: &["ddr"],
-    },
+    share("ts_s", &["nmpc", "ts_s"]),
+    share("nmpc", &["nmpc"]),
+    share("ddr", &["ddr"]),
 ];
 
 /// An agent: T_s twice (its period and the NMPC stage), the problem, the model, the clock.
 pub const AGENT: &[Share] = &[
-    Share {
-        key: "clock",
-        into: &["clock"],
-    },
-    Share {
-        key: "ts_s",
-        into: &["ts_s"],
-    },
-    Share {
-        key: "ts_s",
-        into: &["nmpc", "ts_s"],
-    },
-    Share {
-        key: "nmpc",
-        into: &["nmpc"],
-    },
-    Share {
-        key: "ddr",
-        into: &["ddr"],
-    },
+    share("clock", &["clock"]),
+    share("ts_s", &["ts_s"]),
+    share("ts_s", &["nmpc", "ts_s"]),
+    share("nmpc", &["nmpc"]),
+    share("ddr", &["ddr"]),
 ];
 
 /// True when `text` is a system file (it has `[system]` or a service's table at the top
@@ -215,24 +186,15 @@ pub fn load_service<T: serde::de::DeserializeOwned>(
     name: &str,
     shares: &[Share],
 ) -> Result<(T, Option<String>), ConfigFileError> {
-    let (text, shown) = match path {
-        Some(p) => (
-            std::fs::read_to_string(p).map_err(|source| ConfigFileError::Read {
-                path: p.to_path_buf(),
-                source,
-            })?,
-            p.to_path_buf(),
-        ),
-        None => (
-            SYSTEM_TOML.to_string(),
-            PathBuf::from("<built-in system.toml>"),
-        ),
-    };
+    let table: Table = crate::config_file::load_toml_or(path, SYSTEM_TOML)?;
+    let shown = path.map_or_else(
+        || PathBuf::from("<built-in system.toml>"),
+        Path::to_path_buf,
+    );
     let parse_err = |reason: String| ConfigFileError::Parse {
         path: shown.clone(),
         reason,
     };
-    let table: Table = toml::from_str(&text).map_err(|e| parse_err(e.to_string()))?;
     if !is_system_file(&table) {
         let cfg = Value::Table(table)
             .try_into()

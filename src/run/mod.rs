@@ -68,17 +68,12 @@ pub struct RunArgs {
 
 /// The run configuration in `path` (a system file), or the built-in one.
 pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> {
-    let text = match path {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
-        }
-        None => DEFAULT_RUN_TOML.to_string(),
-    };
+    let table: toml::Table = atoc_bus::load_toml_or(path, DEFAULT_RUN_TOML)?;
     let shown = path.map_or_else(
         || "<built-in system.toml>".into(),
         |p| p.display().to_string(),
     );
-    RunConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("parsing {shown}: {e}"))
+    RunConfig::from_system_table(&table).map_err(|e| anyhow::anyhow!("{shown}: {e}"))
 }
 
 /// Merge the command-line overrides into the configuration.

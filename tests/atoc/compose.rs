@@ -36,19 +36,7 @@ fn health_exits_0_for_a_live_service_and_1_otherwise_within_the_timeout() {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut procs = Procs::default();
-    procs.spawn(
-        "atoc",
-        &[
-            "router",
-            "--listen",
-            &endpoint,
-            "--world",
-            WORLD,
-            "--run-for-s",
-            "120",
-        ],
-        Stdio::null(),
-    );
+    procs.spawn_router(&endpoint, WORLD);
     let client = ["--mode", "client", "--connect", &endpoint, "--world", WORLD];
     let mut node = client.to_vec();
     node.extend(["--node", "hnode", "--no-camera", "--workers", "1"]);

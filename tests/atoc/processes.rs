@@ -21,19 +21,7 @@ fn chase_across_processes_through_a_router() {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let client = ["--mode", "client", "--connect", &endpoint, "--world", WORLD];
     let mut procs = Procs::default();
-    procs.spawn(
-        "atoc",
-        &[
-            "router",
-            "--listen",
-            &endpoint,
-            "--world",
-            WORLD,
-            "--run-for-s",
-            "120",
-        ],
-        Stdio::null(),
-    );
+    procs.spawn_router(&endpoint, WORLD);
     procs.spawn("compute-node", &client, Stdio::null());
     let mut agent_args = client.to_vec();
     agent_args.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);

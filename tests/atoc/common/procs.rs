@@ -35,6 +35,21 @@ impl Procs {
         self.0.push((name.to_string(), child));
     }
 
+    /// Starts `atoc router` listening on `endpoint` for `world` (it stops by itself after 120 s
+    /// should the test hang).
+    pub fn spawn_router(&mut self, endpoint: &str, world: &str) {
+        let args = [
+            "router",
+            "--listen",
+            endpoint,
+            "--world",
+            world,
+            "--run-for-s",
+            "120",
+        ];
+        self.spawn("atoc", &args, Stdio::null());
+    }
+
     /// Kills (SIGKILL) and reaps the first child named `name`; false when there is none.
     pub fn kill(&mut self, name: &str) -> bool {
         let Some(i) = self.0.iter().position(|(n, _)| n == name) else {
