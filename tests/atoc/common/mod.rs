@@ -11,6 +11,8 @@ pub fn atoc(args: &[&str]) -> Output {
         .expect("run atoc")
 }
 
+pub mod chase;
 pub mod fault_proxy;
 pub mod netns;
 pub mod procs;
+pub mod readme;

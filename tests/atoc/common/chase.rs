@@ -1,0 +1,146 @@
+//! A live chase across processes on loopback for the tests that watch one: `atoc router`,
+//! one compute node (`node0`), one agent (`ugv0`, remote with fallback) and world-sim, every
+//! service a zenoh client of the router. Children are killed however the test ends.
+
+use std::io::Read;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::common::procs::{Procs, bin, free_port};
+
+/// What differs between the tests that watch a chase.
+#[derive(Debug, Clone)]
+pub struct ChaseOpts {
+    /// `--format` of every service (`postcard` or `json`).
+    pub format: &'static str,
+    /// `--clock` of world-sim and the agent (`lockstep` or `realtime`).
+    pub clock: &'static str,
+    pub scenario: &'static str,
+    pub duration_s: f64,
+    pub seed: u64,
+    /// Extra arguments of `atoc router` (e.g. `--rest-http-port`).
+    pub router_args: Vec<String>,
+}
+
+impl Default for ChaseOpts {
+    fn default() -> Self {
+        ChaseOpts {
+            format: "postcard",
+            clock: "lockstep",
+            scenario: "thesis",
+            duration_s: 10.0,
+            seed: 1,
+            router_args: Vec::new(),
+        }
+    }
+}
+
+pub struct LiveChase {
+    pub procs: Procs,
+    /// The router's endpoint, `tcp/127.0.0.1:PORT`.
+    pub endpoint: String,
+    pub world: String,
+    world_sim: Option<Child>,
+}
+
+impl LiveChase {
+    /// Starts router, node and agent, waits (≤ 30 s) until both are live, then starts the
+    /// world, which runs the chase.
+    pub fn start(world: &str, opts: &ChaseOpts) -> LiveChase {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let mut procs = Procs::default();
+        let mut router: Vec<&str> = vec!["router", "--listen", &endpoint, "--world", world];
+        router.extend(["--run-for-s", "120"]);
+        router.extend(opts.router_args.iter().map(String::as_str));
+        procs.spawn("atoc", &router, Stdio::null());
+        let client = [
+            "--mode", "client", "--connect", &endpoint, "--world", world, "--format", opts.format,
+        ];
+        let mut node = client.to_vec();
+        node.extend(["--node", "node0"]);
+        procs.spawn("compute-node", &node, Stdio::null());
+        let mut agent = client.to_vec();
+        agent.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);
+        agent.extend(["--clock", opts.clock]);
+        procs.spawn("agent", &agent, Stdio::null());
+        for (role, id) in [("compute-node", "node0"), ("agent", "ugv0")] {
+            wait_live(&endpoint, world, role, id);
+        }
+        // The agent refreshes its node list every 0.5 s: let it see the node first.
+        std::thread::sleep(Duration::from_millis(800));
+        let (duration, seed) = (opts.duration_s.to_string(), opts.seed.to_string());
+        let world_sim = Command::new(bin("world-sim"))
+            .args(client)
+            .args(["--clock", opts.clock, "--scenario", opts.scenario])
+            .args(["--duration-s", &duration, "--seed", &seed])
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("starting world-sim");
+        LiveChase {
+            procs,
+            endpoint,
+            world: world.to_string(),
+            world_sim: Some(world_sim),
+        }
+    }
+
+    /// Is the world still running the chase?
+    pub fn running(&mut self) -> bool {
+        self.world_sim
+            .as_mut()
+            .is_some_and(|w| w.try_wait().expect("world-sim status").is_none())
+    }
+
+    /// Waits (≤ `timeout`) for world-sim to end the chase and returns its report (JSON).
+    pub fn report(&mut self, timeout: Duration) -> serde_json::Value {
+        let mut w = self.world_sim.take().expect("report taken once");
+        let deadline = Instant::now() + timeout;
+        let status = loop {
+            if let Some(s) = w.try_wait().expect("world-sim status") {
+                break s;
+            }
+            if Instant::now() > deadline {
+                let _ = w.kill();
+                let _ = w.wait();
+                panic!("the chase did not end within {timeout:?}");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        assert!(status.success(), "world-sim failed: {status}");
+        let mut out = String::new();
+        w.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+        serde_json::from_str(&out).unwrap_or_else(|e| panic!("world-sim report {e}: {out}"))
+    }
+}
+
+impl Drop for LiveChase {
+    fn drop(&mut self) {
+        if let Some(mut w) = self.world_sim.take() {
+            let _ = w.kill();
+            let _ = w.wait();
+        }
+    }
+}
+
+/// Polls `atoc health` until `role`/`id` is live; panics after 30 s.
+fn wait_live(endpoint: &str, world: &str, role: &str, id: &str) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let ok = Command::new(bin("atoc"))
+            .args(["health", "--mode", "client", "--connect", endpoint, "--world", world])
+            .args(["--role", role, "--id", id, "--timeout-s", "2"])
+            .env("RUST_LOG", "error")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if ok {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{role} {id} not live after 30 s");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
