@@ -47,6 +47,14 @@ impl LiveChase {
     /// Starts router, node and agent, waits (≤ 30 s) until both are live, then starts the
     /// world, which runs the chase.
     pub fn start(world: &str, opts: &ChaseOpts) -> LiveChase {
+        let mut c = LiveChase::services(world, opts);
+        c.start_world(opts);
+        c
+    }
+
+    /// Router, node and agent, live (≤ 30 s each); the chase starts with [`Self::start_world`]
+    /// (start your observers in between).
+    pub fn services(world: &str, opts: &ChaseOpts) -> LiveChase {
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
         let mut procs = Procs::default();
         let mut router: Vec<&str> = vec!["router", "--listen", &endpoint, "--world", world];
@@ -54,7 +62,14 @@ impl LiveChase {
         router.extend(opts.router_args.iter().map(String::as_str));
         procs.spawn("atoc", &router, Stdio::null());
         let client = [
-            "--mode", "client", "--connect", &endpoint, "--world", world, "--format", opts.format,
+            "--mode",
+            "client",
+            "--connect",
+            &endpoint,
+            "--world",
+            world,
+            "--format",
+            opts.format,
         ];
         let mut node = client.to_vec();
         node.extend(["--node", "node0"]);
@@ -66,9 +81,30 @@ impl LiveChase {
         for (role, id) in [("compute-node", "node0"), ("agent", "ugv0")] {
             wait_live(&endpoint, world, role, id);
         }
+        LiveChase {
+            procs,
+            endpoint,
+            world: world.to_string(),
+            world_sim: None,
+        }
+    }
+
+    /// Starts world-sim (once), which runs the chase.
+    pub fn start_world(&mut self, opts: &ChaseOpts) {
+        assert!(self.world_sim.is_none(), "the world is started once");
         // The agent refreshes its node list every 0.5 s: let it see the node first.
         std::thread::sleep(Duration::from_millis(800));
         let (duration, seed) = (opts.duration_s.to_string(), opts.seed.to_string());
+        let client = [
+            "--mode",
+            "client",
+            "--connect",
+            &self.endpoint,
+            "--world",
+            &self.world,
+            "--format",
+            opts.format,
+        ];
         let world_sim = Command::new(bin("world-sim"))
             .args(client)
             .args(["--clock", opts.clock, "--scenario", opts.scenario])
@@ -79,12 +115,7 @@ impl LiveChase {
             .stderr(Stdio::inherit())
             .spawn()
             .expect("starting world-sim");
-        LiveChase {
-            procs,
-            endpoint,
-            world: world.to_string(),
-            world_sim: Some(world_sim),
-        }
+        self.world_sim = Some(world_sim);
     }
 
     /// Is the world still running the chase?
@@ -130,7 +161,15 @@ fn wait_live(endpoint: &str, world: &str, role: &str, id: &str) {
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let ok = Command::new(bin("atoc"))
-            .args(["health", "--mode", "client", "--connect", endpoint, "--world", world])
+            .args([
+                "health",
+                "--mode",
+                "client",
+                "--connect",
+                endpoint,
+                "--world",
+                world,
+            ])
             .args(["--role", role, "--id", id, "--timeout-s", "2"])
             .env("RUST_LOG", "error")
             .stdout(Stdio::null())

@@ -18,7 +18,10 @@ pub fn readme() -> String {
 /// The command lines of block `name`; panics naming the block when it is missing or empty.
 pub fn block(name: &str) -> Vec<String> {
     let text = readme();
-    let (begin, end) = (format!("<!-- {name}:begin -->"), format!("<!-- {name}:end -->"));
+    let (begin, end) = (
+        format!("<!-- {name}:begin -->"),
+        format!("<!-- {name}:end -->"),
+    );
     let start = text
         .find(&begin)
         .unwrap_or_else(|| panic!("README.md has no `{begin}` … `{end}` block"));
