@@ -16,6 +16,8 @@
 #   ATOC_HORIZON     the agents' fixed horizon N (default 30)
 #   ATOC_WORLD       world id (default `default`)
 #   ATOC_FORMAT      payload format postcard | json (default postcard)
+#   ATOC_REST_PORT   host port of the router's REST API (default 8000, on ATOC_REST_HOST,
+#                    default 127.0.0.1): `curl 'http://127.0.0.1:8000/@/*/router'`
 #   ATOC_WORLD_SIM_LOG  world-sim's log filter (default info,zenoh=error)
 #   RUST_LOG         every other service's log filter (default warn,zenoh=error: zenoh warns on
 #                    every reply past its deadline, and under load that logging costs the CPU
@@ -77,11 +79,16 @@ services:
     environment:
       ATOC_WORLD: ${ATOC_WORLD:-default}
       RUST_LOG: ${RUST_LOG:-warn,zenoh=error}
+      # zenoh's REST API (README "REST"; `none` turns it off), on the container's IPv4.
+      ATOC_REST_HTTP_PORT: "0.0.0.0:8000"
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "router", "--id", "router0",
              "--mode", "client", "--connect", "tcp/127.0.0.1:7447"]
-    # To join from the host (e.g. zenoh's tools): publish the port.
+    # The REST API on the host's loopback only: whoever reaches it may publish on any key.
+    # ATOC_REST_HOST=0.0.0.0 opens it to the network; ATOC_REST_PORT moves it.
+    ports: ["${ATOC_REST_HOST:-127.0.0.1}:${ATOC_REST_PORT:-8000}:8000"]
+    # To join zenoh itself from the host (e.g. zenoh's tools): publish its port too.
     # ports: ["127.0.0.1:7447:7447"]
 
   node0:

@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 
 use crate::health_cmd;
+use crate::{echo_cmd, list_cmd, record_cmd};
+use crate::plot_cmd;
 use crate::{bench_cmd, evaluate, router_cmd, run, solve_cmd, train};
 
 #[derive(Parser, Debug)]
@@ -12,6 +14,8 @@ pub struct Cli {
     /// RUST_LOG. Default: info.
     #[arg(long, global = true)]
     pub log: Option<String>,
+    #[command(flatten)]
+    pub logging: atoc_bus::binary::LogArgs,
     #[command(subcommand)]
     pub cmd: Cmd,
 }
@@ -35,6 +39,14 @@ pub enum Cmd {
     Train(train::TrainArgs),
     /// The GP allocator against always-N_max and the oracle: regret, time saved, tracking.
     Evaluate(evaluate::EvaluateArgs),
+    /// Print every sample of a key expression as one JSON line (decoded, whatever the format).
+    Echo(echo_cmd::EchoArgs),
+    /// The live services of a world and its keys with their rates.
+    List(list_cmd::ListArgs),
+    /// Record every sample of a key expression into an MCAP file (opens in Foxglove).
+    Record(record_cmd::RecordArgs),
+    /// The figures of a recorded run (paths, errors, wheels, horizon, solve times) as PNG and SVG.
+    Plot(plot_cmd::PlotArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -51,5 +63,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Run(args) => run::run(args),
         Cmd::Train(args) => train::run(&args),
         Cmd::Evaluate(args) => evaluate::run(&args),
+        Cmd::Echo(args) => echo_cmd::run(args),
+        Cmd::List(args) => list_cmd::run(args),
+        Cmd::Record(args) => record_cmd::run(args),
+        Cmd::Plot(args) => plot_cmd::run(&args),
     }
 }

@@ -15,16 +15,17 @@ struct Cli {
     #[command(flatten)]
     service: ServiceArgs,
     #[command(flatten)]
+    log: atoc_bus::binary::LogArgs,
+    #[command(flatten)]
     overrides: AgentOverrides,
 }
 
-fn main() -> anyhow::Result<()> {
-    atoc_bus::binary::block_on_main(serve())
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    atoc_bus::binary::run_main(cli.log, serve(cli))
 }
 
-async fn serve() -> anyhow::Result<()> {
-    atoc_bus::binary::init_tracing(None).map_err(anyhow::Error::msg)?;
-    let cli = Cli::parse();
+async fn serve(cli: Cli) -> anyhow::Result<()> {
     let cfg = AgentConfig::resolve(&cli.service, &cli.overrides)?;
     let world = cli.service.resolved_world();
     let run = |bus, stop| atoc_agent::run(bus, cfg, stop);

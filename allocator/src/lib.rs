@@ -18,7 +18,7 @@
 //!   generated in parallel and seeded ([`generate`]),
 //!   read and written as CSV with a metadata header ([`csv`]);
 //! - [`fit`]: the 12 GPs of the bank from a dataset, and [`validation`]: MSE/RMSE in the layout
-//!   of Tables 7.3/7.4 and predicted-versus-true plots ([`svg`]);
+//!   of Tables 7.3/7.4 and the (true, predicted) pairs of the plots (drawn by `atoc-plot`);
 //! - [`model_file`]: the versioned model the agent loads (bank + what it was trained for).
 //!
 //! Time comes in as an argument (a [`atoc_nmpc::Clock`] for measuring solve times); files are
@@ -33,7 +33,6 @@ pub mod generate;
 mod generator_config;
 pub mod model_file;
 pub mod select;
-pub mod svg;
 pub mod validation;
 
 pub use dataset::{Dataset, DatasetMeta, Generator, Sample, Split};

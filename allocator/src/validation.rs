@@ -1,6 +1,6 @@
 //! Validation of the bank on held-out samples: the empirical risk (MSE, eq. 7.1.9) and its
 //! root (Tables 7.3 and 7.4), per horizon and output, plus the (true, predicted) pairs of
-//! Figs. 7.7–7.10 ([`crate::svg`]).
+//! Figs. 7.7–7.10 (drawn by `atoc-plot`).
 
 use std::fmt::Write as _;
 

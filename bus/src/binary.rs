@@ -8,21 +8,72 @@ use tokio::sync::watch;
 
 use crate::{Bus, BusError, ServiceArgs};
 
-/// Logs to stderr (stdout carries reports), filtered by `filter` if given, else `RUST_LOG`,
-/// else info; colours only on a terminal. Call once, from `main`.
-pub fn init_tracing(filter: Option<&str>) -> Result<(), String> {
+/// How log lines are written: `text` for people (colours only on a terminal), `json` for
+/// log collectors (one object per line: `timestamp`, `level`, `target`, `fields`, `span`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    #[default]
+    Text,
+    Json,
+}
+
+/// The logging flags of every binary, flattened into its `Cli`.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct LogArgs {
+    /// Log lines on stderr: `text`, or `json` (one object per line, for containers).
+    #[arg(
+        long,
+        env = "ATOC_LOG_FORMAT",
+        value_enum,
+        default_value_t,
+        global = true
+    )]
+    pub log_format: LogFormat,
+}
+
+/// Logs to stderr (stdout carries reports) in `format`, filtered by `filter` if given, else
+/// `RUST_LOG`, else info. Text has colours only when stderr is a terminal and `NO_COLOR` is
+/// unset. Call once, from `main`, before any zenoh session: zenoh's plugins install their
+/// own subscriber (with colours) when none is set.
+pub fn init_tracing(filter: Option<&str>, format: LogFormat) -> Result<(), String> {
     use std::io::IsTerminal;
     use tracing_subscriber::EnvFilter;
     let filter = match filter {
         Some(f) => EnvFilter::try_new(f).map_err(|e| format!("log filter {f:?}: {e}"))?,
         None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
     };
-    tracing_subscriber::fmt()
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
-        .try_init()
-        .map_err(|e| e.to_string())
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder
+            .with_ansi(std::io::stderr().is_terminal() && !no_color)
+            .try_init(),
+        LogFormat::Json => builder.json().with_ansi(false).try_init(),
+    }
+    .map_err(|e| e.to_string())?;
+    let _ = LOG_FORMAT.set(format);
+    Ok(())
+}
+
+/// The format [`init_tracing`] set up, for [`exit_code`].
+static LOG_FORMAT: std::sync::OnceLock<LogFormat> = std::sync::OnceLock::new();
+
+/// A binary's exit code, 1 on an error. Under `--log-format json` the error is a log line
+/// (`{e:#}`: anyhow's causes on one line) so that stderr stays JSON; else it is printed as
+/// `main` returning it would (`Error: {e:?}`).
+pub fn exit_code<E: std::fmt::Debug + std::fmt::Display>(
+    outcome: Result<(), E>,
+) -> std::process::ExitCode {
+    let Err(e) = outcome else {
+        return std::process::ExitCode::SUCCESS;
+    };
+    match LOG_FORMAT.get() {
+        Some(LogFormat::Json) => tracing::error!(error = %format_args!("{e:#}"), "exiting"),
+        _ => eprintln!("Error: {e:?}"),
+    }
+    std::process::ExitCode::FAILURE
 }
 
 /// A shutdown flag raised by SIGINT (Ctrl-C) or SIGTERM (`docker stop`). Needs a tokio
@@ -126,4 +177,45 @@ pub fn block_on_main<T, E: From<std::io::Error>>(
 ) -> Result<T, E> {
     crate::session::use_default_zenoh_runtime();
     tokio::runtime::Runtime::new()?.block_on(body)
+}
+
+/// A service binary's `main` once its flags are parsed: logging as `log` says, `body` through
+/// [`block_on_main`], and [`exit_code`].
+pub fn run_main<E>(
+    log: LogArgs,
+    body: impl Future<Output = Result<(), E>>,
+) -> std::process::ExitCode
+where
+    E: std::fmt::Debug + std::fmt::Display + From<std::io::Error>,
+{
+    if let Err(e) = init_tracing(None, log.log_format) {
+        eprintln!("Error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
+    exit_code(block_on_main(body))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        log: LogArgs,
+    }
+
+    #[test]
+    fn log_format_flag() {
+        let parse = |args: &[&str]| Cli::try_parse_from([&["bin"], args].concat());
+        // The environment variable would win over the default: only check when unset.
+        if std::env::var_os("ATOC_LOG_FORMAT").is_none() {
+            assert_eq!(parse(&[]).unwrap().log.log_format, LogFormat::Text);
+        }
+        let json = parse(&["--log-format", "json"]).unwrap();
+        assert_eq!(json.log.log_format, LogFormat::Json);
+        let err = parse(&["--log-format", "xml"]).unwrap_err().to_string();
+        assert!(err.contains("text") && err.contains("json"), "{err}");
+    }
 }

@@ -605,7 +605,8 @@ fn main() -> anyhow::Result<()> {
 }
 
 async fn run_main() -> anyhow::Result<()> {
-    atoc_bus::binary::init_tracing(None).map_err(anyhow::Error::msg)?;
+    atoc_bus::binary::init_tracing(None, atoc_bus::binary::LogFormat::Text)
+        .map_err(anyhow::Error::msg)?;
     let args = Args::parse();
     let _ = GAP.set(Duration::from_secs_f64(args.gap_ms.max(0.0) / 1e3));
     let mut variants = args.variant.clone();

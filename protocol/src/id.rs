@@ -129,6 +129,25 @@ impl<'de> Deserialize<'de> for Id {
     }
 }
 
+/// A JSON string within the id rules (the recorder's schemas; `serde` writes a plain string).
+#[cfg(feature = "schema")]
+impl schemars::JsonSchema for Id {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Id".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "type": "string",
+            "minLength": 1,
+            "maxLength": MAX_ID_LEN,
+            // maxLength counts characters where MAX_ID_LEN counts bytes: a hint, not the rule.
+            "pattern": "^[^@/*$?#\\s][^/*$?#\\s]*$",
+            "description": "one key chunk: no / * $ ? #, whitespace or control characters, no leading @",
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

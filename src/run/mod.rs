@@ -5,11 +5,12 @@
 pub mod config;
 pub mod summary;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use atoc_bus::{Bus, ZenohArgs};
+use atoc_inspect::{Recorder, RecorderReport};
 use atoc_protocol::{Keys, WireFormat};
 use clap::Args;
 use tokio::sync::watch;
@@ -64,6 +65,13 @@ pub struct RunArgs {
     /// Wire format on the in-process bus.
     #[arg(long, default_value = "postcard")]
     pub format: WireFormat,
+    /// Record every message of the run into this MCAP file (as `atoc record` does).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Draw the run's figures into this directory (PNG and SVG), as `atoc plot` does from the
+    /// run's recording (`--record`'s file, or a temporary one).
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
 }
 
 /// The run configuration in `path` (a system file), or the built-in one.
@@ -115,6 +123,17 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 
 /// Run the chase described by `cfg` to its end and return the summary.
 pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<RunSummary> {
+    Ok(run_chase_recorded(cfg, format, None).await?.0)
+}
+
+/// [`run_chase`], recording every message of the world into `record` (MCAP) when given: the
+/// recorder subscribes on the run's session before any service starts (it sees tick 0) and
+/// holds the publishers back rather than lose a sample.
+pub async fn run_chase_recorded(
+    cfg: RunConfig,
+    format: WireFormat,
+    record: Option<&Path>,
+) -> anyhow::Result<(RunSummary, Option<RecorderReport>)> {
     let cfg = cfg.with_one_problem();
     // Built before anything runs, so a bad model file fails the run at once.
     let mut policies = Vec::new();
@@ -131,6 +150,19 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
     .await
     .context("opening the in-process zenoh session")?;
     let keys = Keys::new(&cfg.world_sim.world.world_id).context("world id")?;
+    let recorder = match record {
+        Some(path) => Some(
+            Recorder::start(
+                &session,
+                &format!("{}/**", keys.prefix()),
+                path,
+                keys.world().as_str(),
+            )
+            .await
+            .with_context(|| format!("recording into {}", path.display()))?,
+        ),
+        None => None,
+    };
     let bus = Bus::new(session.clone(), keys, format);
     let (stop_tx, stop_rx) = watch::channel(false);
 
@@ -139,6 +171,9 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
         cfg.compute_node.clone(),
         stop_rx.clone(),
     ));
+    // The agents list the live nodes when they start and then every `node_refresh_s` of wall
+    // time, which a lockstep run may not last: the node goes first.
+    wait_for_node(&bus, cfg.compute_node.node.as_str(), &node).await?;
     let mut agents = Vec::new();
     for (a, policy) in policies {
         agents.push(tokio::spawn(atoc_agent::run_with_policy(
@@ -173,25 +208,79 @@ pub async fn run_chase(cfg: RunConfig, format: WireFormat) -> anyhow::Result<Run
         }
     }
     let rejected = bus.stats().rejected();
+    let recorded = match recorder {
+        Some(r) => Some(r.finish().await.context("finishing the recording")?),
+        None => None,
+    };
     let _ = session.close().await;
-    Ok(RunSummary::new(
+    let summary = RunSummary::new(
         &cfg,
         world_report,
         node_report,
         agent_reports,
         wall_s,
         rejected,
-    ))
+    );
+    Ok((summary, recorded))
+}
+
+/// Longest wait for the in-process compute node's liveliness token.
+const NODE_UP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Waits until the compute node `id` is live (or has failed, or [`NODE_UP_TIMEOUT`] passed).
+async fn wait_for_node<T>(
+    bus: &Bus,
+    id: &str,
+    node: &tokio::task::JoinHandle<T>,
+) -> anyhow::Result<()> {
+    let started = Instant::now();
+    loop {
+        let live = bus
+            .live(atoc_protocol::Role::ComputeNode, Duration::from_millis(200))
+            .await
+            .context("listing the compute nodes")?;
+        if live.iter().any(|n| n.as_str() == id) {
+            return Ok(());
+        }
+        if node.is_finished() {
+            bail!("the compute node stopped before it was up");
+        }
+        if started.elapsed() > NODE_UP_TIMEOUT {
+            bail!("the compute node {id} was not live within {NODE_UP_TIMEOUT:?}");
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let cfg = resolve_config(&args)?;
+    let figures = crate::plot_cmd::figure_config(&cfg);
+    // --plots goes through a recording, like `atoc plot`: one path from messages to figures.
+    let temp =
+        (args.plots.is_some() && args.record.is_none()).then(crate::plot_cmd::TempRecording::new);
+    let record = args.record.as_deref().or(temp.as_ref().map(|t| t.path()));
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;
-    let summary = rt.block_on(run_chase(cfg, args.format))?;
+    let (summary, recorded) = rt.block_on(run_chase_recorded(cfg, args.format, record))?;
     println!("{}", summary.table());
+    if let Some(r) = recorded.filter(|_| temp.is_none()) {
+        println!(
+            "  recorded            {:>10} messages on {} channels to {}",
+            r.counts.messages,
+            r.counts.channels,
+            r.path.display()
+        );
+    }
     if let Some(p) = &args.summary_json {
         let text = serde_json::to_string_pretty(&summary)?;
         std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let (Some(dir), Some(rec)) = (&args.plots, record) {
+        let files = crate::plot_cmd::plot_recording(rec, dir, &figures)?;
+        println!(
+            "  figures             {:>10} files in {}",
+            files.len(),
+            dir.display()
+        );
     }
     Ok(())
 }

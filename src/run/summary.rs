@@ -178,8 +178,9 @@ impl RunSummary {
             if let Some(o) = &a.remote_overhead_us {
                 let _ = writeln!(
                     s,
-                    "  {} remote overhead (round trip - solve): {o:?}",
-                    a.robot
+                    "  {} remote overhead (round trip - solve): {} requests  mean {:.0} us  \
+                     p50 {:.0} us  p99 {:.0} us  max {:.0} us",
+                    a.robot, o.count, o.mean_us, o.p50_us, o.p99_us, o.max_us
                 );
             }
         }

@@ -3,7 +3,7 @@
 //!
 //! Outputs, in `--out` (default `atoc-train/`): `dataset.csv` (reused when its metadata
 //! matches the configuration), `allocator-model.json`, `validation.json`, `validation.md` and
-//! `validation_N<n>.svg`.
+//! `validation_N<n>.png` / `.svg`.
 
 pub mod config;
 
@@ -18,11 +18,11 @@ use atoc_allocator::features::FeatureSet;
 use atoc_allocator::fit::{FitSummary, fit_bank};
 use atoc_allocator::generate::{GenerateContext, generate};
 use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
-use atoc_allocator::svg::{Panel, scatter_svg};
 use atoc_allocator::validation::{ValidationReport, ValidationRow, validate_bank};
 use atoc_bus::MonotonicClock;
 use atoc_gp::{GpKey, GpOutput};
 use atoc_nmpc::TargetState;
+use atoc_plot::{Panel, write_scatter};
 use clap::Args;
 use serde::Serialize;
 
@@ -295,7 +295,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// `validation_N<h>.svg`: predicted against true for the three outputs (Figs. 7.7–7.10).
+/// `validation_N<h>.png` and `.svg`: predicted against true for the three outputs
+/// (Figs. 7.7–7.10).
 fn write_plot(dir: &Path, h: u16, val: &ValidationReport) -> Result<()> {
     let titles: Vec<(String, &str, GpOutput)> = GpOutput::ALL
         .iter()
@@ -318,12 +319,14 @@ fn write_plot(dir: &Path, h: u16, val: &ValidationReport) -> Result<()> {
             })
         })
         .collect();
-    let svg = scatter_svg(
+    write_scatter(
+        dir,
+        &format!("validation_N{h}"),
         &format!("GP validation, N = {h}: predicted vs true"),
         &panels,
-    );
-    let p = dir.join(format!("validation_N{h}.svg"));
-    std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))
+    )
+    .with_context(|| format!("the validation plots of N = {h}"))?;
+    Ok(())
 }
 
 /// Median time of one period's predictions over the validation inputs.

@@ -164,6 +164,8 @@ struct Deployment {
     project: String,
     file: PathBuf,
     image: String,
+    /// The host port the router's REST API is published on (free when the test started).
+    rest_port: u16,
     up: Option<Child>,
 }
 
@@ -177,6 +179,8 @@ impl Deployment {
             .env("ATOC_DURATION_S", DURATION_S.to_string())
             .env("RUST_LOG", "warn")
             .env("ATOC_WORLD_SIM_LOG", "info")
+            .env("ATOC_REST_PORT", self.rest_port.to_string())
+            .env_remove("ATOC_REST_HOST")
             .env_remove("ATOC_WORLD")
             .env_remove("ATOC_FORMAT")
             .env_remove("ATOC_HORIZON")
@@ -284,6 +288,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
         project: format!("atoc-test-{run}"),
         file: root.join("deploy/compose.yaml"),
         image: format!("atoc-test:{run}"),
+        rest_port: free_port(),
         up: None,
     };
 
@@ -341,9 +346,20 @@ fn compose_chase_runs_to_the_end_and_reports() {
     })
     .collect();
     dep.up = Some(up);
+    let mut rest = None;
     let status = loop {
         if let Some(s) = dep.up.as_mut().unwrap().try_wait().unwrap() {
             break s;
+        }
+        // Once the chase runs: the router and a latest value through the published REST port.
+        if rest.is_none()
+            && lines
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|(_, l)| l.contains("peers alive"))
+        {
+            rest = Some(rest_probe(dep.rest_port));
         }
         assert!(
             t_test.elapsed() < WALL_TIMEOUT,
@@ -457,5 +473,48 @@ fn compose_chase_runs_to_the_end_and_reports() {
     if let Some(rms) = report.pointer("/scores/ugv0/position_error_rms_m") {
         let rms = rms.as_f64().unwrap();
         assert!(rms < 0.10, "ugv0 position error RMS {rms} m ≥ 0.10 m");
+    }
+
+    let (router, truth) = rest.expect("the chase ran: REST was probed");
+    let sessions = router["value"]["sessions"].as_array().map_or(0, Vec::len);
+    assert!(
+        router["value"]["plugins"]["rest"].is_object() && sessions >= 4,
+        "the router through the published REST port, with nodes, agent and world: {router}"
+    );
+    // Postcard on the wire, JSON from the cache.
+    let value = serde_json::to_vec(&truth[0]["value"]).unwrap();
+    let t = atoc_protocol::decode_as::<atoc_protocol::TruthUav>(
+        &value,
+        atoc_protocol::WireFormat::Json,
+    )
+    .unwrap_or_else(|e| panic!("the cached truth is no TruthUav: {e}: {truth}"));
+    eprintln!(
+        "compose: REST on 127.0.0.1:{}: router with {sessions} sessions, latest truth at {:.2} s",
+        dep.rest_port,
+        t.stamp_ns as f64 / 1e9
+    );
+}
+
+/// `curl` of the router (admin space) and of the quadrotor's latest truth on the host's REST
+/// port; the truth is asked for again until the cache holds one (≤ 10 s).
+fn rest_probe(port: u16) -> (Value, Value) {
+    let get = |path: &str| -> Value {
+        let out = Command::new("curl")
+            .args(["-s", "--max-time", "5"])
+            .arg(format!("http://127.0.0.1:{port}/{path}"))
+            .stdin(Stdio::null())
+            .output()
+            .expect("run curl");
+        let text = String::from_utf8_lossy(&out.stdout);
+        serde_json::from_str(&text).unwrap_or(Value::Null)
+    };
+    let router = get("@/*/router")[0].clone();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let truth = get("atoc/default/truth/uav");
+        if truth.as_array().is_some_and(|a| !a.is_empty()) || Instant::now() > deadline {
+            return (router, truth);
+        }
+        std::thread::sleep(Duration::from_millis(200));
     }
 }

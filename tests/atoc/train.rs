@@ -58,6 +58,8 @@ fn train_then_chase_with_the_model() {
         "validation.md",
         "validation_N5.svg",
         "validation_N10.svg",
+        "validation_N5.png",
+        "validation_N10.png",
     ] {
         assert!(out_dir.join(f).is_file(), "{f} missing");
     }

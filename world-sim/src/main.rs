@@ -16,16 +16,17 @@ struct Cli {
     #[command(flatten)]
     service: ServiceArgs,
     #[command(flatten)]
+    log: atoc_bus::binary::LogArgs,
+    #[command(flatten)]
     overrides: WorldSimOverrides,
 }
 
-fn main() -> Result<()> {
-    atoc_bus::binary::block_on_main(serve())
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    atoc_bus::binary::run_main(cli.log, serve(cli))
 }
 
-async fn serve() -> Result<()> {
-    atoc_bus::binary::init_tracing(None).map_err(anyhow::Error::msg)?;
-    let cli = Cli::parse();
+async fn serve(cli: Cli) -> Result<()> {
     let cfg = WorldSimConfig::resolve(&cli.service, &cli.overrides)?;
     let world = cfg.world.world_id.clone();
     let report = atoc_bus::binary::serve(&cli.service, &world, |bus, stop_rx| {

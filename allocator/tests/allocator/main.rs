@@ -6,4 +6,3 @@ mod features;
 mod fit;
 mod model_file;
 mod select;
-mod svg;

@@ -8,6 +8,7 @@ use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Estimated agent pose and world-frame velocity (pose measurement + EKF).
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraUgv {
@@ -35,6 +36,7 @@ impl CameraUgv {
 
 /// The quadrotor projected on the ground as a unicycle (3.2.10-3.2.13), plus its altitude.
 /// `valid == false` means the estimate is held from the last good image (values still finite).
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraUav {

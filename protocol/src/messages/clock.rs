@@ -44,6 +44,7 @@ impl std::str::FromStr for ClockMode {
 }
 
 /// One simulated time step has begun.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ClockTick {

@@ -8,6 +8,7 @@ use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Where the step's NMPC was planned to run.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Placement {
     Onboard,
@@ -15,6 +16,7 @@ pub enum Placement {
 }
 
 /// What the applied command came from.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum DecisionOutcome {
     /// This step's planned solve (onboard or remote) arrived in time.
@@ -28,6 +30,7 @@ pub enum DecisionOutcome {
 }
 
 /// The allocator's prediction for one candidate horizon.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HorizonPrediction {
@@ -39,6 +42,7 @@ pub struct HorizonPrediction {
 }
 
 /// Running totals since the agent started.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DecisionCounters {
@@ -55,6 +59,7 @@ pub struct DecisionCounters {
 }
 
 /// One control step's allocation decision.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Decision {

@@ -7,6 +7,7 @@ use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// A compute node's queue and worker pool, published periodically.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeLoad {

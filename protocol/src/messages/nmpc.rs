@@ -12,6 +12,7 @@ use crate::validate::{Checker, ValidationError};
 pub const TARGET_LEN: usize = 5;
 
 /// One NMPC problem: start from `state`, chase `target`, over `horizon` steps.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolveRequest {
@@ -55,6 +56,7 @@ impl SolveRequest {
 }
 
 /// Why the solver stopped.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum SolveExit {
     Converged,
@@ -65,6 +67,7 @@ pub enum SolveExit {
 }
 
 /// How a solve went.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolveStatus {
@@ -77,6 +80,7 @@ pub struct SolveStatus {
 }
 
 /// Result of a request.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SolveOutcome {
     Solved {
@@ -93,6 +97,7 @@ pub enum SolveOutcome {
 }
 
 /// Reply to a [`SolveRequest`], from the node that handled it.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolveReply {

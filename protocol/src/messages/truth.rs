@@ -10,6 +10,7 @@ use crate::validate::{Checker, ValidationError};
 pub const UGV_STATE_LEN: usize = 9;
 
 /// True quadrotor state (3.2.9): position, attitude, velocity, body rates.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TruthUav {
@@ -36,6 +37,7 @@ impl TruthUav {
 }
 
 /// True DDR state of one robot (5.1.2).
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TruthUgv {

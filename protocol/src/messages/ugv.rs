@@ -7,6 +7,7 @@ use crate::kind::MessageKind;
 use crate::validate::{Checker, ValidationError};
 
 /// Wheel angles as the encoders give them (cumulative, not wrapped; quantized by the sim).
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderReading {
@@ -29,6 +30,7 @@ impl EncoderReading {
 
 /// Desired wheel speeds for the PI loops. The sim applies them at `stamp_ns + delay_ns`, so
 /// the time spent computing and transporting them is physical.
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WheelCmd {

@@ -36,7 +36,8 @@ impl Default for ChaseOpts {
 }
 
 pub struct LiveChase {
-    pub procs: Procs,
+    /// Router, node and agent: held so that they die with the chase.
+    _services: Procs,
     /// The router's endpoint, `tcp/127.0.0.1:PORT`.
     pub endpoint: String,
     pub world: String,
@@ -82,7 +83,7 @@ impl LiveChase {
             wait_live(&endpoint, world, role, id);
         }
         LiveChase {
-            procs,
+            _services: procs,
             endpoint,
             world: world.to_string(),
             world_sim: None,
