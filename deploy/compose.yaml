@@ -19,6 +19,7 @@
 #   ATOC_REST_PORT   host port of the router's REST API (default 8000, on ATOC_REST_HOST,
 #                    default 127.0.0.1): `curl 'http://127.0.0.1:8000/@/*/router'`
 #   ATOC_WORLD_SIM_LOG  world-sim's log filter (default info,zenoh=error)
+#   ATOC_LOG_FORMAT  text (default) | json: one JSON object per log line, for log collectors
 #   RUST_LOG         every other service's log filter (default warn,zenoh=error: zenoh warns on
 #                    every reply past its deadline, and under load that logging costs the CPU
 #                    the chase needs: a fleet run missed 628 periods with it, 202 without)
@@ -41,6 +42,7 @@ x-env: &env
   # world-sim's clock and the agents' (the compute nodes ignore it).
   ATOC_CLOCK: ${ATOC_CLOCK:-realtime}
   RUST_LOG: ${RUST_LOG:-warn,zenoh=error}
+  ATOC_LOG_FORMAT: ${ATOC_LOG_FORMAT:-text}
   # The system's one configuration (deploy/config/system.toml, mounted): edit it and `up`
   # again, no rebuild. The images hold the same file built in.
   ATOC_CONFIG: ${ATOC_CONFIG:-/etc/atoc/system.toml}
@@ -79,6 +81,7 @@ services:
     environment:
       ATOC_WORLD: ${ATOC_WORLD:-default}
       RUST_LOG: ${RUST_LOG:-warn,zenoh=error}
+      ATOC_LOG_FORMAT: ${ATOC_LOG_FORMAT:-text}
       # zenoh's REST API (README "REST"; `none` turns it off), on the container's IPv4.
       ATOC_REST_HTTP_PORT: "0.0.0.0:8000"
     healthcheck:

@@ -3,9 +3,9 @@
 use clap::{Parser, Subcommand};
 
 use crate::health_cmd;
-use crate::{echo_cmd, list_cmd, record_cmd};
 use crate::plot_cmd;
 use crate::{bench_cmd, evaluate, router_cmd, run, solve_cmd, train};
+use crate::{echo_cmd, list_cmd, record_cmd};
 
 #[derive(Parser, Debug)]
 #[command(name = "atoc", version, about = "Agent-Target Optimized Coordination")]

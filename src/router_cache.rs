@@ -120,38 +120,59 @@ impl LatestCache {
         self.entries.is_empty()
     }
 
-    /// Keeps `entry` as its key's latest value unless it is refused (counted).
-    pub fn put(&mut self, entry: Entry) {
-        let key = entry.key.as_str();
-        if !self.keys.parse(key).is_ok_and(|k| is_cached(&k))
-            || WireFormat::from_encoding(&entry.encoding.to_string()).is_err()
-        {
-            self.stats.refused_key += 1;
-            return;
-        }
-        if entry.payload.len() > MAX_PAYLOAD_BYTES {
+    /// Keeps a sample as its key's latest value unless it is refused (counted). A held key
+    /// was checked when it came in: its updates cost a lookup and no allocation.
+    pub fn put(
+        &mut self,
+        key: &keyexpr,
+        payload: &ZBytes,
+        encoding: &Encoding,
+        timestamp: Option<Timestamp>,
+    ) {
+        let protocol_encoding = |e: &Encoding| WireFormat::from_encoding(&e.to_string()).is_ok();
+        if payload.len() > MAX_PAYLOAD_BYTES {
             self.stats.refused_too_large += 1;
             return;
         }
         let full = self.entries.len() >= self.max_keys;
-        match self.entries.get_mut(key) {
+        match self.entries.get_mut(key.as_str()) {
             Some(held) => {
+                if held.encoding != *encoding && !protocol_encoding(encoding) {
+                    self.stats.refused_key += 1;
+                    return;
+                }
                 // Latest wins; by timestamp where both have one (the router stamps what it
                 // routes), else by arrival.
-                if let (Some(new), Some(old)) = (&entry.timestamp, &held.timestamp)
+                if let (Some(new), Some(old)) = (&timestamp, &held.timestamp)
                     && new < old
                 {
                     self.stats.stale += 1;
                     return;
                 }
-                *held = entry;
+                held.payload = payload.clone();
+                if held.encoding != *encoding {
+                    held.encoding = encoding.clone();
+                }
+                held.timestamp = timestamp;
+            }
+            None if !self.keys.parse(key.as_str()).is_ok_and(|k| is_cached(&k))
+                || !protocol_encoding(encoding) =>
+            {
+                self.stats.refused_key += 1;
+                return;
             }
             None if full => {
                 self.stats.refused_full += 1;
                 return;
             }
             None => {
-                self.entries.insert(key.to_owned(), entry);
+                let entry = Entry {
+                    key: key.to_owned(),
+                    payload: payload.clone(),
+                    encoding: encoding.clone(),
+                    timestamp,
+                };
+                self.entries.insert(key.as_str().to_owned(), entry);
             }
         }
         self.stats.stored += 1;
@@ -252,15 +273,10 @@ fn lock(cache: &Mutex<LatestCache>) -> std::sync::MutexGuard<'_, LatestCache> {
 
 fn on_sample(cache: &Mutex<LatestCache>, s: Sample) {
     tracing::trace!(key = %s.key_expr(), "cache sample");
-    let key: OwnedKeyExpr = s.key_expr().as_keyexpr().to_owned();
+    let key = s.key_expr().as_keyexpr();
     match s.kind() {
         SampleKind::Delete => lock(cache).delete(key.as_str()),
-        SampleKind::Put => lock(cache).put(Entry {
-            key,
-            payload: s.payload().clone(),
-            encoding: s.encoding().clone(),
-            timestamp: s.timestamp().copied(),
-        }),
+        SampleKind::Put => lock(cache).put(key, s.payload(), s.encoding(), s.timestamp().copied()),
     }
 }
 
@@ -339,6 +355,11 @@ mod tests {
         }
     }
 
+    /// `LatestCache::put` of an entry's parts.
+    fn put(c: &mut LatestCache, e: Entry) {
+        c.put(&e.key, &e.payload, &e.encoding, e.timestamp);
+    }
+
     fn all() -> OwnedKeyExpr {
         OwnedKeyExpr::new("atoc/w/**").unwrap()
     }
@@ -346,9 +367,9 @@ mod tests {
     #[test]
     fn latest_wins_by_timestamp_else_by_arrival() {
         let mut c = LatestCache::new(keys(), 8);
-        c.put(truth_entry(1, WireFormat::Postcard, Some(10)));
-        c.put(truth_entry(3, WireFormat::Postcard, Some(30)));
-        c.put(truth_entry(2, WireFormat::Postcard, Some(20)));
+        put(&mut c, truth_entry(1, WireFormat::Postcard, Some(10)));
+        put(&mut c, truth_entry(3, WireFormat::Postcard, Some(30)));
+        put(&mut c, truth_entry(2, WireFormat::Postcard, Some(20)));
         let found = c.matching(&all(), &all());
         assert_eq!(found.len(), 1);
         assert_eq!(
@@ -357,8 +378,8 @@ mod tests {
             "an older timestamp does not replace a newer one"
         );
         // Without timestamps, the last to arrive wins.
-        c.put(truth_entry(5, WireFormat::Json, None));
-        c.put(truth_entry(4, WireFormat::Json, None));
+        put(&mut c, truth_entry(5, WireFormat::Json, None));
+        put(&mut c, truth_entry(4, WireFormat::Json, None));
         assert_eq!(stamp_of(&c.matching(&all(), &all())[0]), 4);
         let s = c.stats();
         assert_eq!((s.stored, s.stale, s.queries, s.replies), (4, 1, 2, 2));
@@ -375,17 +396,18 @@ mod tests {
         );
         for robot in ["a", "b", "c", "d"] {
             let key = keys().truth_ugv(&Id::new(robot).unwrap());
-            c.put(entry(&key, bytes.clone(), &enc, None));
+            put(&mut c, entry(&key, bytes.clone(), &enc, None));
         }
         assert_eq!(c.len(), 2, "never more than max_keys keys");
         // A held key still updates when full.
-        c.put(entry("atoc/w/truth/ugv/a", bytes.clone(), &enc, None));
-        c.put(entry(
-            "atoc/w/clock",
-            vec![0; MAX_PAYLOAD_BYTES + 1],
-            &enc,
-            None,
-        ));
+        put(
+            &mut c,
+            entry("atoc/w/truth/ugv/a", bytes.clone(), &enc, None),
+        );
+        put(
+            &mut c,
+            entry("atoc/w/clock", vec![0; MAX_PAYLOAD_BYTES + 1], &enc, None),
+        );
         let s = c.stats();
         assert_eq!((s.stored, s.refused_full, s.refused_too_large), (3, 2, 1));
         c.delete("atoc/w/truth/ugv/a");
@@ -407,27 +429,44 @@ mod tests {
             "atoc/other/truth/uav",
             "atoc/w/truth/nothing",
         ] {
-            c.put(entry(key, bytes.clone(), &enc, None));
+            put(&mut c, entry(key, bytes.clone(), &enc, None));
         }
-        c.put(entry("atoc/w/truth/uav", bytes.clone(), "text/plain", None));
+        put(
+            &mut c,
+            entry("atoc/w/truth/uav", bytes.clone(), "text/plain", None),
+        );
         assert!(c.is_empty());
         assert_eq!(c.stats().refused_key, 5);
+        // A held key's update with a foreign encoding is refused too; the value stays.
+        put(&mut c, entry("atoc/w/truth/uav", bytes.clone(), &enc, None));
+        put(
+            &mut c,
+            entry("atoc/w/truth/uav", b"hi".to_vec(), "text/plain", None),
+        );
+        assert_eq!(
+            (c.len(), c.stats().refused_key, c.stats().stored),
+            (1, 6, 1)
+        );
+        assert_eq!(stamp_of(&c.matching(&all(), &all())[0]), 1);
     }
 
     #[test]
     fn a_query_gets_the_intersecting_keys_of_its_family_as_json() {
         let mut c = LatestCache::new(keys(), 16);
-        c.put(truth_entry(7, WireFormat::Postcard, None));
+        put(&mut c, truth_entry(7, WireFormat::Postcard, None));
         let m = truth(1);
         let ugv = keys().truth_ugv(&Id::new("ugv0").unwrap());
         // A postcard payload that does not decode is held (the cache does not decode on the
         // hot path) and reported when asked for.
-        c.put(entry(
-            &ugv,
-            vec![0xff; 3],
-            &encoding_for(&m, WireFormat::Postcard),
-            None,
-        ));
+        put(
+            &mut c,
+            entry(
+                &ugv,
+                vec![0xff; 3],
+                &encoding_for(&m, WireFormat::Postcard),
+                None,
+            ),
+        );
         let truth_family = OwnedKeyExpr::new("atoc/w/truth/**").unwrap();
         let clock_family = OwnedKeyExpr::new("atoc/w/clock").unwrap();
         let uav = OwnedKeyExpr::new("atoc/w/truth/uav").unwrap();
