@@ -2,21 +2,16 @@
 //! (or `ATOC_LOG_FORMAT=json`) makes every stderr line of every binary a JSON object.
 
 use std::fs::File;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use crate::common::procs::{Procs, bin, free_port, serial};
+use crate::common::procs::{Procs, bin, free_port, serial, wait_or_kill};
+use crate::common::scratch;
 
 const ESC: u8 = 0x1b;
-
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atoc-logs-{test}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Starts `name` with stdout/stderr into `dir/<label>.{out,err}` and the given environment.
 fn spawn_logged(procs: &mut Procs, dir: &Path, label: &str, args: &[&str], env: &[(&str, &str)]) {
@@ -35,17 +30,6 @@ fn spawn_logged(procs: &mut Procs, dir: &Path, label: &str, args: &[&str], env: 
     procs.0.push((label.to_string(), child));
 }
 
-fn wait_exit(c: &mut Child, within: Duration) -> Option<ExitStatus> {
-    let deadline = Instant::now() + within;
-    while Instant::now() < deadline {
-        if let Some(s) = c.try_wait().unwrap() {
-            return Some(s);
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    None
-}
-
 /// SIGTERM to child `label` (its shutdown logs), SIGKILL after 10 s; reaped.
 fn terminate(procs: &mut Procs, label: &str) {
     let i = procs.0.iter().position(|(n, _)| n == label).unwrap();
@@ -53,9 +37,7 @@ fn terminate(procs: &mut Procs, label: &str) {
     let _ = Command::new("kill")
         .args(["-TERM", &c.id().to_string()])
         .status();
-    if wait_exit(&mut c, Duration::from_secs(10)).is_none() {
-        let _ = c.kill();
-        let _ = c.wait();
+    if wait_or_kill(&mut c, Duration::from_secs(10)).is_none() {
         panic!("{label} did not stop on SIGTERM within 10 s");
     }
 }
@@ -102,7 +84,7 @@ fn json_lines(label: &str, stderr: &[u8]) -> Vec<String> {
 #[test]
 fn text_logs_off_a_terminal_have_no_escape_codes() {
     let _serial = serial();
-    let dir = scratch("text");
+    let dir = scratch("logs-text");
     let mut procs = Procs::default();
     let debug = [("RUST_LOG", "debug,zenoh=info")];
     let run = [
@@ -114,7 +96,7 @@ fn text_logs_off_a_terminal_have_no_escape_codes() {
     ];
     spawn_logged(&mut procs, &dir, "atoc", &run, &debug);
     let (_, c) = procs.0.last_mut().unwrap();
-    let st = wait_exit(c, Duration::from_secs(120)).expect("atoc run within 120 s");
+    let st = wait_or_kill(c, Duration::from_secs(120)).expect("atoc run within 120 s");
     assert!(st.success(), "atoc run: {st}");
     // The binaries on their own (nothing to serve): start-up and SIGTERM shutdown logs.
     let peer = [
@@ -152,7 +134,7 @@ fn text_logs_off_a_terminal_have_no_escape_codes() {
 #[test]
 fn json_logs_are_one_object_per_line_in_every_binary() {
     let _serial = serial();
-    let dir = scratch("json");
+    let dir = scratch("logs-json");
     let world = "logs-json";
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let rest = format!("127.0.0.1:{}", free_port());
@@ -186,7 +168,7 @@ fn json_logs_are_one_object_per_line_in_every_binary() {
     world_sim.extend(["--log-format", "json", "--duration-s", "2"]);
     spawn_logged(&mut procs, &dir, "world-sim", &world_sim, &[info]);
     let i = procs.0.iter().position(|(n, _)| n == "world-sim").unwrap();
-    let st = wait_exit(&mut procs.0[i].1, Duration::from_secs(90)).expect("world-sim ends");
+    let st = wait_or_kill(&mut procs.0[i].1, Duration::from_secs(90)).expect("world-sim ends");
     assert!(st.success(), "world-sim: {st}");
     for label in ["agent", "compute-node", "atoc"] {
         terminate(&mut procs, label);
@@ -195,7 +177,7 @@ fn json_logs_are_one_object_per_line_in_every_binary() {
     let bad = ["--log-format", "json", "--scenario", "no-such-scenario"];
     spawn_logged(&mut procs, &dir, "world-sim:bad", &bad, &[info]);
     let (_, c) = procs.0.last_mut().unwrap();
-    let st = wait_exit(c, Duration::from_secs(30)).expect("world-sim fails at once");
+    let st = wait_or_kill(c, Duration::from_secs(30)).expect("world-sim fails at once");
     assert!(!st.success());
 
     for (label, own) in [

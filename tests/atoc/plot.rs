@@ -1,14 +1,14 @@
 //! `atoc plot` on a recording of `atoc run --record`, and `atoc run --plots`: the figures are
 //! written, valid, and say what the run's own report says.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
 use crate::common::procs::serial;
-use crate::common::readme;
+use crate::common::{readme, scratch};
 
 const STEMS: [&str; 5] = [
     "paths",
@@ -17,13 +17,6 @@ const STEMS: [&str; 5] = [
     "horizon_ugv0",
     "solve_times_ugv0",
 ];
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("atoc-plot-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Runs `cmd` to its end within `limit` (killed past it, failing the test); stdout and stderr
 /// go to files in `dir` and come back as text.
@@ -99,7 +92,7 @@ fn assert_has(figs: &[(String, Vec<String>)], stem: &str, want: &str) {
 #[test]
 fn plot_of_a_recorded_run_agrees_with_the_runs_report() {
     let _one_at_a_time = serial();
-    let dir = temp_dir("recorded");
+    let dir = scratch("plot-recorded");
     let (rec, summary, out) = (dir.join("run.mcap"), dir.join("s.json"), dir.join("fig"));
     let (rec_s, summary_s, out_s) = (
         rec.to_str().unwrap(),
@@ -170,7 +163,7 @@ fn plot_of_a_recorded_run_agrees_with_the_runs_report() {
 #[test]
 fn the_readme_plots_block_runs_as_written() {
     let _one_at_a_time = serial();
-    let dir = temp_dir("readme");
+    let dir = scratch("plot-readme");
     let (plots, rec) = (dir.join("figures"), dir.join("chase.mcap"));
     let plots_slash = format!("{}/", plots.display());
     let subs = [
@@ -210,7 +203,7 @@ fn the_readme_plots_block_runs_as_written() {
 
 #[test]
 fn plot_of_a_file_that_is_not_a_recording_fails_clearly() {
-    let dir = temp_dir("bad");
+    let dir = scratch("plot-bad");
     let bad = dir.join("bad.mcap");
     std::fs::write(&bad, b"not an mcap file").unwrap();
     let out = crate::common::atoc(&[

@@ -7,7 +7,7 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use atoc_bus::{Bus, ZenohArgs, ZenohMode};
+use atoc_bus::Bus;
 use atoc_protocol::{Keys, Message, WireFormat};
 
 use crate::common::procs::{Procs, bin, free_port};
@@ -29,18 +29,7 @@ fn chase_across_processes_through_a_router() {
 
     let rt = tokio::runtime::Runtime::new().unwrap();
     let (metrics, remote_solves) = rt.block_on(async {
-        let zargs = ZenohArgs {
-            mode: Some(ZenohMode::Client),
-            connect: vec![endpoint.clone()],
-            ..ZenohArgs::default()
-        };
-        let session = tokio::time::timeout(
-            Duration::from_secs(30),
-            atoc_bus::open(zargs.to_zenoh_config().unwrap()),
-        )
-        .await
-        .expect("open timed out")
-        .expect("open");
+        let session = crate::common::client(&endpoint).await;
         let bus = Bus::new(session, Keys::new(WORLD).unwrap(), WireFormat::Postcard);
         let keys = bus.keys().clone();
         let mut inbox = bus.subscribe_all(&[&keys.decision_all()]).await.unwrap();

@@ -5,14 +5,14 @@
 
 use std::io::Read;
 use std::net::TcpListener;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use atoc_protocol::{KeyKind, Keys, Message, TruthUav, WireFormat};
 use serde_json::Value;
 
 use crate::common::chase::{ChaseOpts, LiveChase};
-use crate::common::procs::{bin, free_port};
+use crate::common::procs::{KillOnDrop, bin, free_port, wait_or_kill};
 use crate::common::{procs::serial, readme};
 
 const WORLD: &str = "resttest";
@@ -33,35 +33,9 @@ fn run_line(line: &str, subs: &[(&str, &str)], timeout: Duration) -> (Option<i32
         let _ = pipe.read_to_string(&mut s);
         s
     });
-    let status = wait_until(&mut child, timeout)
+    let status = wait_or_kill(&mut child, timeout)
         .unwrap_or_else(|| panic!("`{line}` did not end within {timeout:?}"));
     (status.code(), reader.join().unwrap())
-}
-
-/// Waits for `child` (≤ `timeout`); kills and reaps it past that and returns `None`.
-fn wait_until(child: &mut Child, timeout: Duration) -> Option<std::process::ExitStatus> {
-    let deadline = Instant::now() + timeout;
-    loop {
-        if let Some(s) = child.try_wait().expect("child status") {
-            return Some(s);
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// Kills and reaps the child however the test ends.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 /// Standard base64 (with padding), as the REST plugin writes payloads.
@@ -266,13 +240,13 @@ fn a_rest_port_in_use_is_an_error_and_sigterm_stops_the_router_with_a_stream_ope
     let held = TcpListener::bind("127.0.0.1:0").unwrap();
     let taken = held.local_addr().unwrap().to_string();
     let t0 = Instant::now();
-    let mut c = Reaped(
+    let mut c = KillOnDrop(
         router(&taken, &log)
             .args(["--run-for-s", "30"])
             .spawn()
             .unwrap(),
     );
-    let status = wait_until(&mut c.0, Duration::from_secs(20)).expect("the router exits");
+    let status = wait_or_kill(&mut c.0, Duration::from_secs(20)).expect("the router exits");
     let err = std::fs::read_to_string(&log).unwrap();
     assert!(!status.success());
     assert!(
@@ -289,7 +263,7 @@ fn a_rest_port_in_use_is_an_error_and_sigterm_stops_the_router_with_a_stream_ope
 
     // SIGTERM while a client holds an event stream: a clean exit, the stream ends.
     let port = free_port();
-    let mut r = Reaped(router(&port.to_string(), &log).spawn().unwrap());
+    let mut r = KillOnDrop(router(&port.to_string(), &log).spawn().unwrap());
     let url = format!("http://127.0.0.1:{port}");
     let deadline = Instant::now() + Duration::from_secs(20);
     while !Command::new("curl")
@@ -302,7 +276,7 @@ fn a_rest_port_in_use_is_an_error_and_sigterm_stops_the_router_with_a_stream_ope
         assert!(Instant::now() < deadline, "REST not up after 20 s");
         std::thread::sleep(Duration::from_millis(100));
     }
-    let mut stream = Reaped(
+    let mut stream = KillOnDrop(
         Command::new("curl")
             .args(["-sN", "-H", "Accept: text/event-stream"])
             .arg(format!("{url}/atoc/default/**"))
@@ -317,13 +291,13 @@ fn a_rest_port_in_use_is_an_error_and_sigterm_stops_the_router_with_a_stream_ope
         .status()
         .unwrap();
     assert!(term.success());
-    let status = wait_until(&mut r.0, Duration::from_secs(10)).expect("stopped within 10 s");
+    let status = wait_or_kill(&mut r.0, Duration::from_secs(10)).expect("stopped within 10 s");
     let stopped = t0.elapsed();
     assert!(status.success(), "router exit {status}");
     let err = std::fs::read_to_string(&log).unwrap();
     assert!(!err.contains("panicked"), "{err}");
     assert!(
-        wait_until(&mut stream.0, Duration::from_secs(5)).is_some(),
+        wait_or_kill(&mut stream.0, Duration::from_secs(5)).is_some(),
         "the event stream did not end with the router"
     );
     eprintln!("rest: SIGTERM with a stream open: router stopped in {stopped:?}");

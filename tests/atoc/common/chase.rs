@@ -6,7 +6,7 @@ use std::io::Read;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::procs::{Procs, bin, free_port};
+use crate::common::procs::{Procs, bin, free_port, wait};
 
 /// What differs between the tests that watch a chase.
 #[derive(Debug, Clone)]
@@ -129,18 +129,7 @@ impl LiveChase {
     /// Waits (≤ `timeout`) for world-sim to end the chase and returns its report (JSON).
     pub fn report(&mut self, timeout: Duration) -> serde_json::Value {
         let mut w = self.world_sim.take().expect("report taken once");
-        let deadline = Instant::now() + timeout;
-        let status = loop {
-            if let Some(s) = w.try_wait().expect("world-sim status") {
-                break s;
-            }
-            if Instant::now() > deadline {
-                let _ = w.kill();
-                let _ = w.wait();
-                panic!("the chase did not end within {timeout:?}");
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        };
+        let status = wait(&mut w, timeout);
         assert!(status.success(), "world-sim failed: {status}");
         let mut out = String::new();
         w.stdout.take().unwrap().read_to_string(&mut out).unwrap();

@@ -3,7 +3,8 @@
 
 use std::net::TcpListener;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
 
 /// A workspace binary next to `atoc` (built by `cargo test --workspace`).
 pub fn bin(name: &str) -> PathBuf {
@@ -86,4 +87,62 @@ pub fn serial() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Waits (≤ `timeout`) for `child` to exit; kills and reaps it past that and returns `None`.
+pub fn wait_or_kill(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(s) = child.try_wait().expect("child status") {
+            return Some(s);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// SIGINT (Ctrl-C) to `child`, or, when it is `sh -c` (a README line), to the command it
+/// runs: the shell would not pass it on.
+pub fn interrupt(child: &Child) {
+    let pid = child.id();
+    let children =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+    let target = children
+        .split_whitespace()
+        .next()
+        .map_or(pid.to_string(), str::to_string);
+    let ok = std::process::Command::new("kill")
+        .args(["-INT", &target])
+        .status()
+        .expect("kill")
+        .success();
+    assert!(ok, "kill -INT {target}");
+}
+
+/// Waits (≤ `timeout`) for `child` to exit; kills it and panics past that.
+pub fn wait(child: &mut Child, timeout: Duration) -> ExitStatus {
+    wait_or_kill(child, timeout).unwrap_or_else(|| panic!("still running after {timeout:?}"))
+}
+
+/// Kills the child however the test ends.
+pub struct KillOnDrop(pub Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let pid = self.0.id();
+        // A README line runs under `sh -c`: its command first.
+        if let Ok(c) = std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")) {
+            for p in c.split_whitespace() {
+                let _ = std::process::Command::new("kill")
+                    .args(["-KILL", p])
+                    .status();
+            }
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
