@@ -127,3 +127,30 @@ fn chase_across_processes_through_a_router() {
         "solves went over the network to the compute node"
     );
 }
+
+#[test]
+fn a_bad_scenario_fails_at_once_without_waiting_for_a_router() {
+    // No router listens on this port: a zenoh client would wait for one for ever.
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut child = Command::new(bin("world-sim"))
+        .args(["--mode", "client", "--connect", &endpoint])
+        .args(["--scenario", "no-such-scenario"])
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting world-sim");
+    let status = crate::common::procs::wait_or_kill(&mut child, Duration::from_secs(20))
+        .expect("world-sim reports the bad scenario instead of waiting for the router");
+    assert!(!status.success());
+    let mut err = String::new();
+    use std::io::Read;
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(err.contains("no-such-scenario"), "{err}");
+}
