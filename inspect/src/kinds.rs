@@ -1,5 +1,5 @@
 //! Per message type: the payload struct as JSON (not the `Message` envelope), its JSON Schema,
-//! and back from JSON by type name. One list of types; the matches over `Message` and
+//! and back from JSON by type name. The protocol's one list of types (`atoc_protocol::with_messages!`); the matches over `Message` and
 //! `MessageKind` are exhaustive, so a new message type does not compile until it is listed.
 
 use atoc_protocol::{Message, MessageKind};
@@ -46,19 +46,7 @@ fn inlined<T: schemars::JsonSchema>() -> schemars::Schema {
         .into_root_schema_for::<T>()
 }
 
-per_kind!(
-    TruthUav,
-    TruthUgv,
-    EncoderReading,
-    WheelCmd,
-    CameraUgv,
-    CameraUav,
-    SolveRequest,
-    SolveReply,
-    NodeLoad,
-    Decision,
-    ClockTick,
-);
+atoc_protocol::with_messages!(per_kind);
 
 #[cfg(test)]
 mod tests {

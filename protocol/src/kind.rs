@@ -6,7 +6,10 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 /// Calls `$m!` with every message type, in wire order (the postcard tag): append new
-/// messages only. [`MessageKind`] here and the envelope in `message.rs` are both made from it.
+/// messages only. [`MessageKind`] here, the envelope in `message.rs` and the per-type JSON of
+/// `atoc-inspect` are all made from it.
+#[doc(hidden)]
+#[macro_export]
 macro_rules! with_messages {
     ($m:ident) => {
         $m!(
