@@ -53,15 +53,19 @@ done
 mkdir -p "$target_dir/atoc-image"
 exec 9>"$target_dir/atoc-image/.lock"
 command -v flock >/dev/null && flock 9
+# The build context: rootfs/ (copied to /) and certs/, an empty directory the image gives to
+# the user atoc, so that a volume mounted there (compose's secure profile) is theirs to write.
 stage=$target_dir/atoc-image/$profile
+rootfs=$stage/rootfs
 rm -rf "$stage"
-mkdir -p "$stage/usr/local/bin" "$stage/etc" "$stage/tmp"
-chmod 1777 "$stage/tmp"
+mkdir -p "$stage/certs"
+mkdir -p "$rootfs/usr/local/bin" "$rootfs/etc" "$rootfs/tmp"
+chmod 1777 "$rootfs/tmp"
 
 # The binaries, without their debug info (symbols stay: panics still name functions).
 for b in "${bins[@]}"; do
-    objcopy --strip-debug "$bin_dir/$b" "$stage/usr/local/bin/$b"
-    chmod 0755 "$stage/usr/local/bin/$b"
+    objcopy --strip-debug "$bin_dir/$b" "$rootfs/usr/local/bin/$b"
+    chmod 0755 "$rootfs/usr/local/bin/$b"
 done
 
 # Every shared library `ldd` lists, and the loader, at the paths the binaries name. A library
@@ -71,7 +75,7 @@ done
 # ever written through a staged symlink.
 libs=()
 for b in "${bins[@]}"; do
-    if ! out=$(ldd "$stage/usr/local/bin/$b" 2>&1); then
+    if ! out=$(ldd "$rootfs/usr/local/bin/$b" 2>&1); then
         # A static binary needs nothing; anything else is an error.
         grep -q -e 'not a dynamic executable' -e 'statically linked' <<<"$out" && continue
         die "ldd $b: $out"
@@ -85,24 +89,24 @@ mapfile -t libs < <(printf '%s\n' "${libs[@]}" | sort -u | grep .)
 for lib in "${libs[@]}"; do
     dir=$(dirname "$lib")
     canon=$(realpath "$dir")
-    mkdir -p "$stage$canon"
-    cp -L "$lib" "$stage$canon/$(basename "$lib")"
+    mkdir -p "$rootfs$canon"
+    cp -L "$lib" "$rootfs$canon/$(basename "$lib")"
     if [[ $canon != "$dir" ]]; then
         # e.g. dir /lib/x86_64-linux-gnu: its top /lib is a symlink to usr/lib.
         top=/$(cut -d/ -f2 <<<"$dir")
         [[ -L $top && $(realpath "$top")${dir#"$top"} == "$canon" ]] ||
             die "$lib: its directory $dir is a symlink this script cannot stage (only top-level ones are)"
-        [[ -L $stage$top ]] || ln -s "$(readlink "$top")" "$stage$top"
+        [[ -L $rootfs$top ]] || ln -s "$(readlink "$top")" "$rootfs$top"
     fi
 done
 say "libraries: ${libs[*]:-none (static binaries)}"
 
 # A non-root user for `USER 10001` (and for names in `ps`, file listings).
-cat >"$stage/etc/passwd" <<EOF
+cat >"$rootfs/etc/passwd" <<EOF
 root:x:0:0:root:/root:/sbin/nologin
 atoc:x:$uid:$uid:atoc:/nonexistent:/sbin/nologin
 EOF
-cat >"$stage/etc/group" <<EOF
+cat >"$rootfs/etc/group" <<EOF
 root:x:0:
 atoc:x:$uid:
 EOF

@@ -45,6 +45,9 @@ pub struct RemoteBenchArgs {
     /// Wait for one reply at most this long [ms] (also each request's deadline).
     #[arg(long, default_value_t = 2000)]
     pub timeout_ms: u64,
+    /// Every link over mutual TLS (certificates made for the run, removed after it).
+    #[arg(long)]
+    pub tls: bool,
     /// Idle time before each request [ms]; 0: back to back (the agent asks once a control
     /// period, 40 ms, and pays for cold threads and caches on every hop).
     #[arg(long, default_value_t = 0.0)]
@@ -68,6 +71,7 @@ impl RemoteBenchArgs {
             gap: Duration::from_secs_f64(self.gap_ms / 1e3),
             bin_dir,
             atoc,
+            tls: self.tls,
         };
         opts.validate()?;
         Ok(opts)

@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 
 use crate::health_cmd;
 use crate::plot_cmd;
-use crate::{bench_cmd, evaluate, router_cmd, run, solve_cmd, train};
+use crate::{bench_cmd, certs, evaluate, router_cmd, run, solve_cmd, train};
 use crate::{echo_cmd, list_cmd, record_cmd};
 
 #[derive(Parser, Debug)]
@@ -33,6 +33,8 @@ pub enum Cmd {
     Run(run::RunArgs),
     /// A Zenoh router for deployments across processes and hosts.
     Router(router_cmd::RouterArgs),
+    /// A CA, one certificate per service and the router's access control (mutual TLS).
+    Certs(certs::CertsArgs),
     /// Exit 0 when a service (role, id) is live on the world, 1 otherwise (healthchecks).
     Health(health_cmd::HealthArgs),
     /// Train the GP allocator: dataset (Algorithms 2, 3), 12 GPs, model file, validation.
@@ -60,6 +62,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Bench(cmd) => bench_cmd::run(&cmd),
         Cmd::Router(args) => router_cmd::run(args),
         Cmd::Health(args) => health_cmd::run(args),
+        Cmd::Certs(args) => certs::run(&args),
         Cmd::Run(args) => run::run(args),
         Cmd::Train(args) => train::run(&args),
         Cmd::Evaluate(args) => evaluate::run(&args),

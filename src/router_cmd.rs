@@ -28,6 +28,10 @@ pub struct RouterArgs {
     /// IPv4:PORT, or `none`. GETs of the world's data keys answer from a latest-value cache.
     #[arg(long, env = "ATOC_REST_HTTP_PORT", default_value = "none")]
     pub rest_http_port: RestPort,
+    /// The router's access control: zenoh's `access_control` (JSON5), e.g. the `acl.json5`
+    /// that `atoc certs` writes. Subjects are certificate common names, so it needs TLS.
+    #[arg(long, env = "ATOC_ACL", requires = "tls_ca")]
+    pub acl: Option<std::path::PathBuf>,
     /// Keys the latest-value cache holds at most (with REST on); new keys past it are counted
     /// and not kept.
     #[arg(long, default_value_t = DEFAULT_MAX_KEYS)]
@@ -49,7 +53,14 @@ pub fn run(args: RouterArgs) -> anyhow::Result<()> {
         if zargs.listen.is_empty() {
             zargs.listen = vec![DEFAULT_LISTEN.to_string()];
         }
-        let cfg = zargs.to_zenoh_config().context("router configuration")?;
+        let mut cfg = zargs.to_zenoh_config().context("router configuration")?;
+        if let Some(path) = &args.acl {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            cfg.insert_json5("access_control", &text)
+                .map_err(|e| anyhow::anyhow!("{e}"))
+                .with_context(|| format!("access control {}", path.display()))?;
+        }
         // SIGINT or SIGTERM (a container's stop), watched from before the router opens: one
         // that comes while it starts stops it once up, never by the default action.
         let stop = args

@@ -46,6 +46,18 @@ pub struct ZenohArgs {
     /// Any other zenoh setting, as KEY=JSON5 (e.g. `transport/unicast/lowlatency=true`).
     #[arg(long = "zenoh-set", value_name = "KEY=JSON5")]
     pub set: Vec<String>,
+    /// Mutual TLS: the certificate authority every peer's certificate must be signed by (PEM;
+    /// `atoc certs` makes one). With it, only `tls/` links are used, and this service shows
+    /// `--tls-cert` to its peers and requires theirs (docs/security.md).
+    #[arg(long, env = "ATOC_TLS_CA", requires_all = ["tls_cert", "tls_key"])]
+    pub tls_ca: Option<PathBuf>,
+    /// This service's certificate (PEM), signed by `--tls-ca`; its common name is the
+    /// subject of the router's access control (`agent.ugv0`, `world-sim`, ...).
+    #[arg(long, env = "ATOC_TLS_CERT", requires = "tls_ca")]
+    pub tls_cert: Option<PathBuf>,
+    /// The private key of `--tls-cert` (PEM, PKCS#8).
+    #[arg(long, env = "ATOC_TLS_KEY", requires = "tls_ca")]
+    pub tls_key: Option<PathBuf>,
     /// No default listener (in-process sessions); explicit `listen` endpoints still apply.
     #[arg(skip)]
     pub isolated: bool,

@@ -1,5 +1,6 @@
 //! Zenoh glue shared by every atoc service: the command-line arguments every binary
 //! flattens, session configuration, and typed messaging over `atoc-protocol`.
+pub mod acl;
 pub mod args;
 pub mod binary;
 pub mod bus;

@@ -46,11 +46,12 @@ fn set(cfg: &mut zenoh::Config, key: &str, json5: &str) -> Result<(), BusError> 
     })
 }
 
+fn json_str(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
 fn json_list(items: &[String]) -> String {
-    let quoted: Vec<String> = items
-        .iter()
-        .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
-        .collect();
+    let quoted: Vec<String> = items.iter().map(|s| json_str(s)).collect();
     format!("[{}]", quoted.join(","))
 }
 
@@ -98,6 +99,7 @@ impl ZenohArgs {
                 "false"
             },
         )?;
+        self.apply_tls(&mut cfg)?;
         for kv in &self.set {
             let (k, v) = kv.split_once('=').ok_or_else(|| BusError::Config {
                 key: kv.clone(),
@@ -106,6 +108,39 @@ impl ZenohArgs {
             set(&mut cfg, k.trim(), v.trim())?;
         }
         Ok(cfg)
+    }
+
+    /// Mutual TLS from `--tls-ca/--tls-cert/--tls-key`: the same files serve the listening
+    /// side (a router) and the connecting side (a client), and plain links are off, so a
+    /// `tcp/` endpoint is refused rather than used without authentication.
+    fn apply_tls(&self, cfg: &mut zenoh::Config) -> Result<(), BusError> {
+        let Some(ca) = &self.tls_ca else {
+            return Ok(());
+        };
+        let missing = |what: &str| BusError::Config {
+            key: format!("--tls-{what}"),
+            reason: "required with --tls-ca".into(),
+        };
+        let cert = self.tls_cert.as_ref().ok_or_else(|| missing("cert"))?;
+        let key = self.tls_key.as_ref().ok_or_else(|| missing("key"))?;
+        for path in [ca, cert, key] {
+            // zenoh reads the files when a link opens; a typo is reported here, at start.
+            std::fs::metadata(path).map_err(|e| BusError::Config {
+                key: path.display().to_string(),
+                reason: e.to_string(),
+            })?;
+        }
+        let one = |p: &std::path::Path| json_str(&p.display().to_string());
+        set(cfg, "transport/link/protocols", "[\"tls\"]")?;
+        let tls = "transport/link/tls";
+        set(cfg, &format!("{tls}/root_ca_certificate"), &one(ca))?;
+        set(cfg, &format!("{tls}/listen_certificate"), &one(cert))?;
+        set(cfg, &format!("{tls}/listen_private_key"), &one(key))?;
+        set(cfg, &format!("{tls}/connect_certificate"), &one(cert))?;
+        set(cfg, &format!("{tls}/connect_private_key"), &one(key))?;
+        set(cfg, &format!("{tls}/enable_mtls"), "true")?;
+        // A certificate that expires ends its links, instead of running on.
+        set(cfg, &format!("{tls}/close_link_on_expiration"), "true")
     }
 
     /// An isolated in-process session: peer mode, no endpoints, no scouting. Every service

@@ -295,6 +295,10 @@ impl Keys {
     pub fn camera_ugv_of(&self, robot: &Id) -> String {
         self.sel(&format!("camera/*/ugv/{robot}"))
     }
+    /// `atoc/<w>/camera/<cam>/ugv/*`: one camera's estimates of every robot.
+    pub fn camera_ugv_from(&self, cam: &Id) -> String {
+        self.sel(&format!("camera/{cam}/ugv/*"))
+    }
     /// `atoc/<w>/camera/*/uav`
     pub fn camera_uav_all(&self) -> String {
         self.sel("camera/*/uav")

@@ -23,6 +23,9 @@
 //! | `clock` | [`ClockTick`] | world-sim |
 //! | `alive/<role>/<id>` | liveliness token, no payload; role ∈ `world-sim`, `compute-node`, `agent`, `router` ([`Role`]) | every service |
 //!
+//! Who may write and read each key is this table as data ([`TABLE`], [`Principal::grants`]):
+//! the router's access control is generated from it (`atoc certs`, docs/security.md).
+//!
 //! Each compute node has its own solve key because Zenoh does not balance queries: the agent
 //! lists nodes with a liveliness query on [`Keys::alive_role`]`(Role::ComputeNode)`, reads their
 //! [`NodeLoad`], and sends each request to one node's key.
@@ -65,6 +68,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod access;
 mod codec;
 mod horizon;
 mod id;
@@ -75,6 +79,7 @@ mod message;
 mod messages;
 mod validate;
 
+pub use access::{Grant, Op, Party, Principal, PrincipalError, Row, Scope, TABLE, expr_matches};
 pub use codec::{
     DecodeError, JSON_ENCODING, POSTCARD_ENCODING, TEXT_JSON_ENCODING, WireFormat, decode,
     decode_as, decode_as_with_encoding, decode_unvalidated, decode_with_encoding, encode,

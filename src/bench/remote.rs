@@ -64,6 +64,8 @@ pub struct RemoteBenchOptions {
     pub bin_dir: PathBuf,
     /// The `atoc` executable (the router and the echo are its subcommands).
     pub atoc: PathBuf,
+    /// Mutual TLS on every link (certificates made for the run by `atoc certs`' code).
+    pub tls: bool,
 }
 
 impl RemoteBenchOptions {
@@ -135,6 +137,8 @@ pub struct RemoteBenchReport {
     pub zenoh_runtime: Option<String>,
     /// Idle time before each request [ms].
     pub gap_ms: f64,
+    /// Every link over mutual TLS.
+    pub tls: bool,
 }
 
 #[derive(Debug, Default)]
@@ -406,6 +410,59 @@ async fn measure_one(
     }
 }
 
+/// The bench's own session and the echo show this certificate.
+const OBSERVER: &str = "observer.bench";
+
+/// Certificates for one run, in a directory removed with it.
+struct Tls {
+    dir: TempDir,
+}
+
+impl Tls {
+    fn issue(keys: &Keys, node: &Id) -> Result<Self> {
+        let dir = TempDir::new("atoc-bench-tls")?;
+        let roster = crate::certs::Roster {
+            keys: keys.clone(),
+            principals: vec![
+                atoc_protocol::Principal::ComputeNode {
+                    node: node.clone(),
+                    camera: Id::new("cam0").context("camera id")?,
+                },
+                OBSERVER.parse().context("observer")?,
+            ],
+            router_names: vec!["127.0.0.1".into()],
+        };
+        crate::certs::issue(dir.path(), &roster, crate::certs::today_days()?, 1)?;
+        Ok(Self { dir })
+    }
+
+    fn args(&self, stem: &str) -> Vec<String> {
+        crate::certs::flags(self.dir.path(), stem)
+    }
+}
+
+/// A directory of this process, removed on drop.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(prefix: &str) -> Result<Self> {
+        let d = std::env::temp_dir().join(format!("{prefix}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Ok(Self(d))
+    }
+
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// Starts the children, measures every row, stops the children.
 pub fn run(opts: &RemoteBenchOptions) -> Result<RemoteBenchReport> {
     opts.validate()?;
@@ -417,10 +474,13 @@ pub fn run(opts: &RemoteBenchOptions) -> Result<RemoteBenchReport> {
         node_bin.display()
     );
     let port = free_port()?;
-    let endpoint = format!("tcp/127.0.0.1:{port}");
     let world = format!("bench{}", std::process::id());
     let keys = Keys::new(&world).context("world id")?;
     let node = Id::new(NODE).context("node id")?;
+    let tls = opts.tls.then(|| Tls::issue(&keys, &node)).transpose()?;
+    let link = if tls.is_some() { "tls" } else { "tcp" };
+    let endpoint = format!("{link}/127.0.0.1:{port}");
+    let tls_args = |stem: &str| tls.as_ref().map_or_else(Vec::new, |t| t.args(stem));
     // A safety net if this process is killed outright: the router and the echo stop alone.
     let rows = 2 + opts.horizons.len();
     let per_request_s = 0.2 + opts.gap.as_secs_f64();
@@ -453,22 +513,29 @@ pub fn run(opts: &RemoteBenchOptions) -> Result<RemoteBenchReport> {
         limit.clone(),
     ]);
     router.extend(set.iter().cloned());
+    router.extend(tls_args("router"));
     children.spawn("atoc router", &opts.atoc, &router)?;
     let mut echo = vec!["bench".to_string(), "echo".into()];
     echo.extend(client(&["--run-for-s", &limit]));
+    echo.extend(tls_args(OBSERVER));
     children.spawn("atoc bench echo", &opts.atoc, &echo)?;
-    children.spawn(
-        "compute-node",
-        &node_bin,
-        &client(&["--no-camera", "--workers", "1", "--node", NODE]),
-    )?;
+    let mut node_args = client(&["--no-camera", "--workers", "1", "--node", NODE]);
+    node_args.extend(tls_args(&format!("compute-node.{NODE}")));
+    children.spawn("compute-node", &node_bin, &node_args)?;
 
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;
     let report = rt.block_on(async {
+        let [tls_ca, tls_cert, tls_key] = match &tls {
+            Some(t) => crate::certs::files(t.dir.path(), OBSERVER).map(Some),
+            None => [None, None, None],
+        };
         let zargs = ZenohArgs {
             mode: Some(ZenohMode::Client),
             connect: vec![endpoint.clone()],
             set: opts.zenoh_set.clone(),
+            tls_ca,
+            tls_cert,
+            tls_key,
             ..ZenohArgs::default()
         };
         let session = atoc_bus::open(zargs.to_zenoh_config()?)
@@ -543,6 +610,7 @@ async fn measure_all(
         zenoh_set: opts.zenoh_set.clone(),
         zenoh_runtime: std::env::var(atoc_bus::session::ZENOH_RUNTIME_ENV).ok(),
         gap_ms: opts.gap.as_secs_f64() * 1e3,
+        tls: opts.tls,
     })
 }
 

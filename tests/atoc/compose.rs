@@ -162,7 +162,8 @@ fn docker(args: &[&str]) -> Output {
 struct Deployment {
     compose: Vec<&'static str>,
     project: String,
-    file: PathBuf,
+    /// compose.yaml, and overlays (`-f` each, in order).
+    files: Vec<PathBuf>,
     image: String,
     /// The host port the router's REST API is published on (free when the test started).
     rest_port: u16,
@@ -172,10 +173,11 @@ struct Deployment {
 impl Deployment {
     fn command(&self) -> Command {
         let mut c = Command::new(self.compose[0]);
-        c.args(&self.compose[1..])
-            .args(["-p", &self.project, "-f"])
-            .arg(&self.file)
-            .env("ATOC_IMAGE", &self.image)
+        c.args(&self.compose[1..]).args(["-p", &self.project]);
+        for f in &self.files {
+            c.arg("-f").arg(f);
+        }
+        c.env("ATOC_IMAGE", &self.image)
             .env("ATOC_DURATION_S", DURATION_S.to_string())
             .env("RUST_LOG", "warn")
             .env("ATOC_WORLD_SIM_LOG", "info")
@@ -286,7 +288,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
     let mut dep = Deployment {
         compose,
         project: format!("atoc-test-{run}"),
-        file: root.join("deploy/compose.yaml"),
+        files: vec![root.join("deploy/compose.yaml")],
         image: format!("atoc-test:{run}"),
         rest_port: free_port(),
         up: None,

@@ -12,4 +12,5 @@ mod processes;
 mod python;
 mod rest;
 mod run;
+mod security;
 mod train;

@@ -3,6 +3,7 @@
 //! service a zenoh client of the router. Children are killed however the test ends.
 
 use std::io::Read;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -20,6 +21,9 @@ pub struct ChaseOpts {
     pub seed: u64,
     /// Extra arguments of `atoc router` (e.g. `--rest-http-port`).
     pub router_args: Vec<String>,
+    /// Mutual TLS and the router's access control from this `atoc certs` directory: every
+    /// service shows its own certificate, the health probes an observer's.
+    pub certs: Option<PathBuf>,
 }
 
 impl Default for ChaseOpts {
@@ -31,6 +35,7 @@ impl Default for ChaseOpts {
             duration_s: 10.0,
             seed: 1,
             router_args: Vec::new(),
+            certs: None,
         }
     }
 }
@@ -38,9 +43,10 @@ impl Default for ChaseOpts {
 pub struct LiveChase {
     /// Router, node and agent: held so that they die with the chase.
     _services: Procs,
-    /// The router's endpoint, `tcp/127.0.0.1:PORT`.
+    /// The router's endpoint, `tcp/127.0.0.1:PORT` (`tls/` with certificates).
     pub endpoint: String,
     pub world: String,
+    certs: Option<PathBuf>,
     world_sim: Option<Child>,
 }
 
@@ -56,12 +62,20 @@ impl LiveChase {
     /// Router, node and agent, live (≤ 30 s each); the chase starts with [`Self::start_world`]
     /// (start your observers in between).
     pub fn services(world: &str, opts: &ChaseOpts) -> LiveChase {
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let link = if opts.certs.is_some() { "tls" } else { "tcp" };
+        let endpoint = format!("{link}/127.0.0.1:{}", free_port());
+        let tls = |stem: &str| tls_args(opts.certs.as_deref(), stem);
         let mut procs = Procs::default();
-        let mut router: Vec<&str> = vec!["router", "--listen", &endpoint, "--world", world];
-        router.extend(["--run-for-s", "120"]);
-        router.extend(opts.router_args.iter().map(String::as_str));
-        procs.spawn("atoc", &router, Stdio::null());
+        let mut router: Vec<String> = ["router", "--listen", &endpoint, "--world", world]
+            .map(String::from)
+            .to_vec();
+        router.extend(["--run-for-s", "120"].map(String::from));
+        router.extend(opts.router_args.iter().cloned());
+        router.extend(tls("router"));
+        if let Some(dir) = &opts.certs {
+            router.extend(["--acl".into(), dir.join("acl.json5").display().to_string()]);
+        }
+        procs.spawn("atoc", &strs(&router), Stdio::null());
         let client = [
             "--mode",
             "client",
@@ -72,20 +86,26 @@ impl LiveChase {
             "--format",
             opts.format,
         ];
+        let node_tls = tls("compute-node.node0");
         let mut node = client.to_vec();
         node.extend(["--node", "node0"]);
+        node.extend(strs(&node_tls));
         procs.spawn("compute-node", &node, Stdio::null());
+        let agent_tls = tls("agent.ugv0");
         let mut agent = client.to_vec();
         agent.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);
         agent.extend(["--clock", opts.clock]);
+        agent.extend(strs(&agent_tls));
         procs.spawn("agent", &agent, Stdio::null());
+        let probe = tls("observer.observer");
         for (role, id) in [("compute-node", "node0"), ("agent", "ugv0")] {
-            wait_live(&endpoint, world, role, id);
+            wait_live(&endpoint, world, role, id, &probe);
         }
         LiveChase {
             _services: procs,
             endpoint,
             world: world.to_string(),
+            certs: opts.certs.clone(),
             world_sim: None,
         }
     }
@@ -110,6 +130,7 @@ impl LiveChase {
             .args(client)
             .args(["--clock", opts.clock, "--scenario", opts.scenario])
             .args(["--duration-s", &duration, "--seed", &seed])
+            .args(tls_args(self.certs.as_deref(), "world-sim"))
             .env("RUST_LOG", "warn")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -146,8 +167,17 @@ impl Drop for LiveChase {
     }
 }
 
+/// `--tls-ca/--tls-cert/--tls-key` for the certificate `stem` of `certs`; none without.
+pub fn tls_args(certs: Option<&Path>, stem: &str) -> Vec<String> {
+    certs.map_or_else(Vec::new, |dir| atoc::certs::flags(dir, stem))
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 /// Polls `atoc health` until `role`/`id` is live; panics after 30 s.
-fn wait_live(endpoint: &str, world: &str, role: &str, id: &str) {
+fn wait_live(endpoint: &str, world: &str, role: &str, id: &str, tls: &[String]) {
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let ok = Command::new(bin("atoc"))
@@ -161,6 +191,7 @@ fn wait_live(endpoint: &str, world: &str, role: &str, id: &str) {
                 world,
             ])
             .args(["--role", role, "--id", id, "--timeout-s", "2"])
+            .args(tls)
             .env("RUST_LOG", "error")
             .stdout(Stdio::null())
             .stderr(Stdio::null())
