@@ -1,5 +1,5 @@
 //! Mutual TLS and the router's access control, tried as an attacker would, during a live
-//! chase: the certificates of `atoc certs`, every service with its own, the router with the
+//! (lockstep) chase: the certificates of `atoc certs`, every service with its own, the router with the
 //! generated `acl.json5`.
 //!
 //! - Without a certificate (plain TCP, TLS with no client certificate, a certificate of
@@ -151,6 +151,7 @@ fn forged_truth(m: Message) -> Option<(String, Message)> {
 
 #[derive(Default)]
 struct Seen {
+    ticks: AtomicU64,
     genuine_cmds: AtomicU64,
     forged_cmds: AtomicU64,
     genuine_truth: AtomicU64,
@@ -165,8 +166,10 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
     let other_ca = certs.join("other");
     issue_certs(&other_ca, "ugv0");
     let opts = ChaseOpts {
-        clock: "realtime",
-        duration_s: 8.0,
+        // Lockstep: the figures do not depend on how loaded the machine is (a realtime run
+        // starved by the tests beside it once left the robot behind).
+        clock: "lockstep",
+        duration_s: 30.0,
         certs: Some(certs.clone()),
         ..ChaseOpts::default()
     };
@@ -222,6 +225,7 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
                     Message::WheelCmd(_) => &s.genuine_cmds,
                     Message::TruthUav(t) if t.body_rate_radps[0] == FORGED_RATE => &s.forged_truth,
                     Message::TruthUav(_) => &s.genuine_truth,
+                    Message::ClockTick(_) => &s.ticks,
                     _ => return,
                 };
                 counter.fetch_add(1, Ordering::Relaxed);
@@ -288,10 +292,16 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
     assert_eq!(rogue_replies, 0, "the observer's queryable answered");
 
     chase.start_world(&opts);
-    // ugv1's agent commands its own robot while the chase runs (once world-sim listens).
+    // ugv1's agent commands its own robot while the chase runs (once world-sim ticks).
     let ugv1 = Id::new("ugv1").unwrap();
     let own_sent = rt.block_on(async {
-        tokio::time::sleep(Duration::from_millis(1500)).await;
+        let waited = tokio::time::timeout(Duration::from_secs(30), async {
+            while seen.ticks.load(Ordering::Relaxed) == 0 {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+        })
+        .await;
+        assert!(waited.is_ok(), "no clock tick in 30 s");
         let mut sent = 0u64;
         for seq in 1..=20u64 {
             let cmd = WheelCmd {
@@ -309,7 +319,7 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
             if put.await.is_ok() {
                 sent += 1;
             }
-            tokio::time::sleep(Duration::from_millis(100)).await;
+            tokio::time::sleep(Duration::from_millis(10)).await;
         }
         sent
     });
@@ -352,10 +362,8 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
     let score = &report["scores"]["ugv0"];
     let rms = score["position_error_rms_m"].as_f64().unwrap();
     assert!(rms < 0.05, "tracking under attack: {score}");
-    // Realtime on two cores shared with the other tests (and a debug router relaying a
-    // thousand forgeries over TLS): a period's command may come late. A quarter of the periods
-    // is far above what runs here show (4 to 24 of 200) and below a chase gone wrong.
+    // Lockstep over TLS: as in the TLS host recipe, at most 2 (1 in 1500 seen, unexplained).
     let missed = report["missed_deadlines_total"].as_u64().unwrap();
-    assert!(missed <= steps / 4, "missed {missed}: {report}");
+    assert!(missed <= 2, "missed {missed}: {report}");
     let _ = std::fs::remove_dir_all(&certs);
 }
