@@ -167,7 +167,7 @@ fn write(path: &Path, text: &str, secret: bool) -> anyhow::Result<()> {
 pub fn file_names(roster: &Roster) -> Vec<String> {
     let mut names = vec!["ca.pem".to_owned(), "ca.key".to_owned()];
     let stems = std::iter::once("router".to_owned())
-        .chain(roster.principals.iter().map(Principal::file_stem));
+        .chain(roster.principals.iter().map(Principal::common_name));
     for stem in stems {
         names.push(format!("{stem}.pem"));
         names.push(format!("{stem}.key"));
@@ -205,18 +205,19 @@ pub fn issue(
     put("ca.pem", &ca_cert.pem(), false)?;
     put("ca.key", &ca_key.serialize_pem(), true)?;
     let issuer = Issuer::new(ca, ca_key);
-    let mut sign = |stem: &str, cn: &str, names: Vec<String>| -> anyhow::Result<()> {
+    // Each file is named by its certificate's common name.
+    let mut sign = |cn: &str, names: Vec<String>| -> anyhow::Result<()> {
         let key = KeyPair::generate().with_context(|| format!("key of {cn}"))?;
         let cert = leaf(cn, names, today_days, days)?
             .signed_by(&key, &issuer)
             .with_context(|| format!("certificate of {cn}"))?;
-        put(&format!("{stem}.pem"), &cert.pem(), false)?;
-        put(&format!("{stem}.key"), &key.serialize_pem(), true)
+        put(&format!("{cn}.pem"), &cert.pem(), false)?;
+        put(&format!("{cn}.key"), &key.serialize_pem(), true)
     };
-    sign("router", "router", roster.router_names.clone())?;
+    sign("router", roster.router_names.clone())?;
     for p in &roster.principals {
         let cn = p.common_name();
-        sign(&p.file_stem(), &cn, vec![cn.clone()])?;
+        sign(&cn, vec![cn.clone()])?;
     }
     let acl = atoc_bus::acl::access_control(&roster.keys, &roster.principals);
     let text = serde_json::to_string_pretty(&acl).context("access control")?;

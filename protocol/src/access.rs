@@ -210,11 +210,6 @@ impl Principal {
         }
     }
 
-    /// The file stem of its certificate and key (`agent.ugv0` → `agent.ugv0.pem`).
-    pub fn file_stem(&self) -> String {
-        self.common_name()
-    }
-
     /// Its liveliness token, if it declares one.
     fn token(&self, keys: &Keys) -> Option<String> {
         let world = keys.world().clone();
@@ -331,8 +326,9 @@ impl FromStr for Principal {
     }
 }
 
-/// Whether the key expression `expr` (chunks, `*` one chunk, `**` any number) matches the
-/// concrete key `key`. Enough for the tests of the table; zenoh does the real matching.
+/// Whether the key expression `expr` (chunks, `*` one chunk, `**` any number, 0 included)
+/// matches the concrete key `key`: zenoh's rules for the expressions atoc uses, for tests and
+/// tools (zenoh does the real matching).
 pub fn expr_matches(expr: &str, key: &str) -> bool {
     fn go(e: &[&str], k: &[&str]) -> bool {
         match (e.first(), k.first()) {

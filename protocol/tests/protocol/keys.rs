@@ -25,22 +25,6 @@ fn key_kind() -> impl Strategy<Value = KeyKind> {
     ]
 }
 
-/// Zenoh's wildcard rules for what we use: `*` is one chunk, `**` any number (0 included).
-fn matches(selector: &str, key: &str) -> bool {
-    fn go(s: &[&str], k: &[&str]) -> bool {
-        match (s.first(), k.first()) {
-            (None, None) => true,
-            (Some(&"**"), _) => go(&s[1..], k) || (!k.is_empty() && go(s, &k[1..])),
-            (Some(&"*"), Some(_)) => go(&s[1..], &k[1..]),
-            (Some(a), Some(b)) => a == b && go(&s[1..], &k[1..]),
-            _ => false,
-        }
-    }
-    let s: Vec<&str> = selector.split('/').collect();
-    let k: Vec<&str> = key.split('/').collect();
-    go(&s, &k)
-}
-
 /// The per-key builder method, called directly.
 fn built(keys: &Keys, kind: &KeyKind) -> String {
     match kind {
@@ -111,13 +95,13 @@ proptest! {
         let key = keys.key(&kind);
         let (mine, all) = selectors(&keys, &kind);
         for s in &all {
-            prop_assert_eq!(matches(s, &key), mine.contains(s), "{} vs {}", s, key);
+            prop_assert_eq!(expr_matches(s, &key), mine.contains(s), "{} vs {}", s, key);
         }
-        prop_assert!(matches(&keys.all(), &key));
+        prop_assert!(expr_matches(&keys.all(), &key));
         // Another world's selectors never match.
         prop_assume!(other != *keys.world());
         let theirs = Keys::for_world(other);
-        prop_assert!(!matches(&theirs.all(), &key));
+        prop_assert!(!expr_matches(&theirs.all(), &key));
         let wrong_world = matches!(theirs.parse(&key), Err(KeyError::WrongWorld { .. }));
         prop_assert!(wrong_world);
     }
