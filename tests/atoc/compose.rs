@@ -322,6 +322,60 @@ fn compose_chase_runs_to_the_end_and_reports() {
         t_build.elapsed().as_secs_f64()
     );
 
+    let rest = chase(&mut dep, t_test, "plain", true);
+    let (router, truth) = rest.expect("the chase ran: REST was probed");
+    let sessions = router["value"]["sessions"].as_array().map_or(0, Vec::len);
+    assert!(
+        router["value"]["plugins"]["rest"].is_object() && sessions >= 4,
+        "the router through the published REST port, with nodes, agent and world: {router}"
+    );
+    // Postcard on the wire, JSON from the cache.
+    let value = serde_json::to_vec(&truth[0]["value"]).unwrap();
+    let t = atoc_protocol::decode_as::<atoc_protocol::TruthUav>(
+        &value,
+        atoc_protocol::WireFormat::Json,
+    )
+    .unwrap_or_else(|e| panic!("the cached truth is no TruthUav: {e}: {truth}"));
+    eprintln!(
+        "compose: REST on 127.0.0.1:{}: router with {sessions} sessions, latest truth at {:.2} s",
+        dep.rest_port,
+        t.stamp_ns as f64 / 1e9
+    );
+
+    // The same chase over mutual TLS with the router's access control, as docs/deploy.md
+    // says: the overlay, its certificates made by `run --rm certs` into a volume.
+    let down = dep
+        .command()
+        .args(["down", "-v", "--timeout", "5"])
+        .output();
+    assert!(down.is_ok_and(|o| o.status.success()), "compose down");
+    dep.files.push(root.join("deploy/compose.secure.yaml"));
+    let certs = dep
+        .command()
+        .args(["run", "--rm", "certs"])
+        .output()
+        .expect("compose run --rm certs");
+    assert!(
+        certs.status.success(),
+        "compose run --rm certs: {}",
+        String::from_utf8_lossy(&certs.stderr)
+    );
+    chase(&mut dep, t_test, "secure", false);
+    eprintln!(
+        "compose: plain and secure chases, test wall time {:.1} s",
+        t_test.elapsed().as_secs_f64()
+    );
+}
+
+/// `up --exit-code-from world-sim` of `dep`, with world-sim's report checked (every tick, a
+/// command applied, few missed, tracking) and every container stopped by itself. The router
+/// and a latest truth through the REST port when the router serves it.
+fn chase(
+    dep: &mut Deployment,
+    t_test: Instant,
+    what: &str,
+    probe_rest: bool,
+) -> Option<(Value, Value)> {
     // Up, with the output read as it comes: the times of world-sim's first lines.
     let t_up = Instant::now();
     let mut up = dep
@@ -354,7 +408,8 @@ fn compose_chase_runs_to_the_end_and_reports() {
             break s;
         }
         // Once the chase runs: the router and a latest value through the published REST port.
-        if rest.is_none()
+        if probe_rest
+            && rest.is_none()
             && lines
                 .lock()
                 .unwrap()
@@ -395,7 +450,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
     let missed = report["missed_deadlines_total"].as_u64().unwrap();
     let applied = report["commands_applied"].as_u64().unwrap();
     eprintln!(
-        "compose: up → world-sim ready {:?} s, → tick 0 (peers alive) {:?} s (world-sim waited \
+        "compose {what}: up → world-sim ready {:?} s, → tick 0 (peers alive) {:?} s (world-sim waited \
          {:.2} s for its peers; the first command applies within the first period, 0.04 s \
          later), up ended after {up_s:.1} s; test wall time {:.1} s",
         at("world-sim ready"),
@@ -404,7 +459,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
         t_test.elapsed().as_secs_f64()
     );
     eprintln!(
-        "compose: report steps {steps}, sim {:.2} s in wall {:.2} s, applied {applied}, \
+        "compose {what}: report steps {steps}, sim {:.2} s in wall {:.2} s, applied {applied}, \
          rejected {}, missed {missed}, interrupted {}, scores {}",
         f("sim_time_s"),
         f("wall_time_s"),
@@ -415,7 +470,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
     let (agent_out, _) = dep.logs("agent");
     if let Some(a) = report_in(&agent_out) {
         eprintln!(
-            "compose: agent ugv0 remote_requests {}, remote_fresh {}, onboard_solves {}, \
+            "compose {what}: agent ugv0 remote_requests {}, remote_fresh {}, onboard_solves {}, \
              fallbacks {}, remote overhead (round trip − solve) {}",
             a["remote_requests"],
             a["remote_fresh"],
@@ -437,7 +492,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
             &id,
         ]);
         let state = String::from_utf8_lossy(&state.stdout).trim().to_string();
-        eprintln!("compose: {service} exit code, finished at: {state}");
+        eprintln!("compose {what}: {service} exit code, finished at: {state}");
         stopped.push((service, state));
     }
     for (service, state) in &stopped {
@@ -450,7 +505,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
     // 10 s before it kills one).
     let world_exit = at("exited with code").expect("compose reported world-sim's exit");
     eprintln!(
-        "compose: every container stopped {:.1} s after world-sim's exit",
+        "compose {what}: every container stopped {:.1} s after world-sim's exit",
         up_s - world_exit
     );
     assert!(
@@ -477,24 +532,7 @@ fn compose_chase_runs_to_the_end_and_reports() {
         assert!(rms < 0.10, "ugv0 position error RMS {rms} m ≥ 0.10 m");
     }
 
-    let (router, truth) = rest.expect("the chase ran: REST was probed");
-    let sessions = router["value"]["sessions"].as_array().map_or(0, Vec::len);
-    assert!(
-        router["value"]["plugins"]["rest"].is_object() && sessions >= 4,
-        "the router through the published REST port, with nodes, agent and world: {router}"
-    );
-    // Postcard on the wire, JSON from the cache.
-    let value = serde_json::to_vec(&truth[0]["value"]).unwrap();
-    let t = atoc_protocol::decode_as::<atoc_protocol::TruthUav>(
-        &value,
-        atoc_protocol::WireFormat::Json,
-    )
-    .unwrap_or_else(|e| panic!("the cached truth is no TruthUav: {e}: {truth}"));
-    eprintln!(
-        "compose: REST on 127.0.0.1:{}: router with {sessions} sessions, latest truth at {:.2} s",
-        dep.rest_port,
-        t.stamp_ns as f64 / 1e9
-    );
+    rest
 }
 
 /// `curl` of the router (admin space) and of the quadrotor's latest truth on the host's REST

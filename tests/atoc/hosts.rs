@@ -311,14 +311,10 @@ fn run_recipe(begin: &str, end: &str) {
     assert_eq!(report["steps"], 1501, "60 s at Ts = 0.04 s is 1501 ticks");
     assert_eq!(report["interrupted"], false);
     assert_eq!(report["rejected_commands"], 0);
-    // Over TLS one period of 1500 was seen missed in lockstep (its command past the world's
-    // wait), not yet explained: tolerated there, and only there (docs/security.md).
-    let tolerated = if begin == TLS_BEGIN { 2 } else { 0 };
+    // Over TLS too (zenoh's TLS link used to hold a record back until the next write:
+    // third_party/zenoh-link-tls/PATCHED.md).
     let missed = report["missed_deadlines_total"].as_u64().unwrap();
-    assert!(
-        missed <= tolerated,
-        "lockstep misses nothing: {missed} missed"
-    );
+    assert_eq!(missed, 0, "lockstep misses nothing: {missed} missed");
     assert_eq!(
         report["commands_applied"].as_u64().unwrap() + missed,
         1500,

@@ -362,8 +362,7 @@ fn only_certified_services_join_and_each_does_only_what_its_role_may() {
     let score = &report["scores"]["ugv0"];
     let rms = score["position_error_rms_m"].as_f64().unwrap();
     assert!(rms < 0.05, "tracking under attack: {score}");
-    // Lockstep over TLS: as in the TLS host recipe, at most 2 (1 in 1500 seen, unexplained).
-    let missed = report["missed_deadlines_total"].as_u64().unwrap();
-    assert!(missed <= 2, "missed {missed}: {report}");
+    // Lockstep misses nothing, over TLS and under attack.
+    assert_eq!(report["missed_deadlines_total"], 0, "{report}");
     let _ = std::fs::remove_dir_all(&certs);
 }
