@@ -3,7 +3,10 @@
 //! zenoh's own tools) can tell postcard from JSON.
 //!
 //! Bad input never crashes a receiver: a sample that fails to decode or validate is counted
-//! in [`BusStats`], logged at warn, and dropped.
+//! in [`BusStats`] under its reason, logged at warn rate-limited ([`Refusals`]), and dropped.
+//!
+//! An [`Inbox`] holds at most [`INBOX_CAPACITY`] samples; past that the oldest are dropped
+//! (and counted), so a loop that falls behind a flood still gets the freshest inputs.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -13,12 +16,20 @@ use atoc_protocol::{
     Id, Keys, Message, Payload, Role, WireFormat, decode_with_encoding, encode_checked,
     encoding_for,
 };
-use tokio::sync::mpsc;
+use tokio::sync::broadcast;
 use zenoh::Session;
 use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 
 use crate::error::BusError;
+use crate::refusals::Refusals;
+
+/// Samples one inbox holds before it drops the oldest: seconds of every input at the
+/// services' rates (≤ a few hundred samples/s), so only a flood or a stalled loop fills it.
+pub const INBOX_CAPACITY: usize = 4096;
+
+/// The refusal reason under which full queues count what they dropped.
+pub const QUEUE_FULL: &str = "queue_full";
 
 /// Counters shared by every handle of one bus.
 #[derive(Debug, Default)]
@@ -28,11 +39,29 @@ pub struct BusStats {
     /// Samples or queries that failed to decode or validate.
     pub rejected: AtomicU64,
     pub query_timeouts: AtomicU64,
+    /// Every refusal of this service by reason: the bus's decode failures and wrong types
+    /// and whatever the service itself refuses (stale, far-future, wrong robot, …).
+    pub refusals: Refusals,
+    /// Samples dropped (oldest first) because an inbox was full.
+    pub inbox_dropped: AtomicU64,
+    /// Most samples waiting in one inbox at once.
+    pub inbox_high_water: AtomicU64,
 }
 
 impl BusStats {
     pub fn rejected(&self) -> u64 {
         self.rejected.load(Ordering::Relaxed)
+    }
+    pub fn inbox_dropped(&self) -> u64 {
+        self.inbox_dropped.load(Ordering::Relaxed)
+    }
+    pub fn inbox_high_water(&self) -> u64 {
+        self.inbox_high_water.load(Ordering::Relaxed)
+    }
+    /// Counts a bus-level refusal (in `rejected` and under `reason`) and logs it rate-limited.
+    pub fn reject(&self, reason: &'static str, key: &str, detail: &dyn std::fmt::Display) {
+        self.rejected.fetch_add(1, Ordering::Relaxed);
+        self.refusals.refuse(reason, key, detail);
     }
 }
 
@@ -54,7 +83,7 @@ pub struct Received {
 
 /// A subscription delivering decoded messages; undeclared when dropped.
 pub struct Inbox {
-    rx: mpsc::UnboundedReceiver<Received>,
+    rx: BoundedRx<Received>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
@@ -74,11 +103,84 @@ impl Inbox {
 
     /// Next message without waiting.
     pub fn try_recv(&mut self) -> Option<Received> {
-        self.rx.try_recv().ok()
+        self.rx.try_recv()
+    }
+
+    /// Samples waiting now.
+    pub fn len(&self) -> usize {
+        self.rx.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rx.len() == 0
     }
 }
 
-/// Decode one sample's bytes; counts and logs failures.
+/// A bounded queue from a zenoh callback to a service loop that drops its OLDEST items when
+/// full (a `broadcast` channel with one receiver: sending never blocks zenoh), counting the
+/// drops and the deepest it got into `stats`.
+pub fn bounded<T: Clone>(
+    capacity: usize,
+    stats: Arc<BusStats>,
+) -> (broadcast::Sender<T>, BoundedRx<T>) {
+    let (tx, rx) = broadcast::channel(capacity);
+    (tx, BoundedRx { rx, stats })
+}
+
+/// The receiving end of [`bounded`].
+pub struct BoundedRx<T> {
+    rx: broadcast::Receiver<T>,
+    stats: Arc<BusStats>,
+}
+
+impl<T: Clone> BoundedRx<T> {
+    fn note_depth(&self) {
+        let depth = self.rx.len() as u64;
+        self.stats
+            .inbox_high_water
+            .fetch_max(depth, Ordering::Relaxed);
+    }
+
+    fn dropped(&self, n: u64) {
+        self.stats.inbox_dropped.fetch_add(n, Ordering::Relaxed);
+        let detail = format!("inbox full ({} samples): oldest dropped", self.rx.len());
+        self.stats.refusals.refuse_n(QUEUE_FULL, n, "-", &detail);
+    }
+
+    /// Next item; `None` once every sender is gone.
+    pub async fn recv(&mut self) -> Option<T> {
+        self.note_depth();
+        loop {
+            match self.rx.recv().await {
+                Ok(v) => return Some(v),
+                Err(broadcast::error::RecvError::Lagged(n)) => self.dropped(n),
+                Err(broadcast::error::RecvError::Closed) => return None,
+            }
+        }
+    }
+
+    /// Next item without waiting.
+    pub fn try_recv(&mut self) -> Option<T> {
+        self.note_depth();
+        loop {
+            match self.rx.try_recv() {
+                Ok(v) => return Some(v),
+                Err(broadcast::error::TryRecvError::Lagged(n)) => self.dropped(n),
+                Err(_) => return None,
+            }
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rx.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rx.is_empty()
+    }
+}
+
+/// Decode one sample's bytes; counts failures under their reason and logs them rate-limited.
 pub fn decode_counted(
     stats: &BusStats,
     key: &str,
@@ -91,8 +193,7 @@ pub fn decode_counted(
             Some(m)
         }
         Err(e) => {
-            stats.rejected.fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(key, encoding, error = %e, "rejected a malformed message");
+            stats.reject(e.reason(), key, &e);
             None
         }
     }
@@ -146,7 +247,7 @@ impl Bus {
     /// keep their order across the keys (e.g. truth before the clock tick that follows it),
     /// which separate inboxes would not.
     pub async fn subscribe_all(&self, key_exprs: &[&str]) -> Result<Inbox, BusError> {
-        let (tx, rx) = mpsc::unbounded_channel();
+        let (tx, rx) = bounded(INBOX_CAPACITY, self.stats.clone());
         let mut subs = Vec::with_capacity(key_exprs.len());
         for key_expr in key_exprs {
             let stats = self.stats.clone();
@@ -275,8 +376,8 @@ impl Bus {
         match T::from_message(msg) {
             Ok(v) => Some(v),
             Err(got) => {
-                self.stats.rejected.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key, got = ?got.kind(), "unexpected message type");
+                let detail = format!("expected {}, got {}", T::KIND, got.kind());
+                self.stats.reject("wrong_type", key, &detail);
                 None
             }
         }

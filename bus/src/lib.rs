@@ -7,12 +7,14 @@ pub mod bus;
 pub mod clock;
 pub mod config_file;
 pub mod error;
+pub mod refusals;
 pub mod session;
 pub mod system;
 
 pub use args::{ServiceArgs, ZenohArgs, ZenohMode};
-pub use bus::{Bus, BusStats, Inbox, Received};
+pub use bus::{BoundedRx, Bus, BusStats, INBOX_CAPACITY, Inbox, Received, bounded};
 pub use clock::MonotonicClock;
 pub use config_file::{ConfigFileError, load_toml, load_toml_or, parse_toml};
 pub use error::BusError;
+pub use refusals::Refusals;
 pub use session::open;

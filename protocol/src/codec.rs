@@ -114,6 +114,20 @@ pub enum DecodeError {
     Invalid(#[from] ValidationError),
 }
 
+impl DecodeError {
+    /// A short stable name for counters and logs (`malformed`, `wrong_version`, …).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            DecodeError::TrailingBytes { .. } => "trailing_bytes",
+            DecodeError::UnknownVersion { .. } => "wrong_version",
+            DecodeError::WrongType { .. } => "wrong_type",
+            DecodeError::Malformed(_) => "malformed",
+            DecodeError::UnknownEncoding(_) => "unknown_encoding",
+            DecodeError::Invalid(v) => v.reason(),
+        }
+    }
+}
+
 #[derive(Serialize)]
 struct JsonEnvelopeOut<'a> {
     version: u16,

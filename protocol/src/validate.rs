@@ -23,6 +23,16 @@ pub enum ValidationError {
     },
 }
 
+impl ValidationError {
+    /// A short stable name for counters and logs.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            ValidationError::NonFinite { .. } => "non_finite",
+            ValidationError::OutOfRange { .. } => "out_of_range",
+        }
+    }
+}
+
 /// Checks bound to one message kind, so errors name it.
 pub(crate) struct Checker(pub(crate) MessageKind);
 
