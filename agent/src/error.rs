@@ -38,10 +38,45 @@ pub enum InputError {
         stamp_ns: u64,
         last_ns: u64,
     },
+    #[error(
+        "{what} stamped {stamp_ns} ns, beyond {limit_ns} ns (the latest tick plus the lead allowed)"
+    )]
+    FarFuture {
+        what: &'static str,
+        stamp_ns: u64,
+        limit_ns: u64,
+    },
+    #[error(
+        "clock tick step {step} period {period_ns} ns stamped {stamp_ns} ns: expected step × {expected_period_ns} ns"
+    )]
+    InconsistentTick {
+        step: u64,
+        stamp_ns: u64,
+        period_ns: u64,
+        expected_period_ns: u64,
+    },
+    #[error("more than {limit} distinct {what}: refused")]
+    TooMany { what: &'static str, limit: usize },
     #[error("encoder gap of {gap_s} s: the observer restarted its angle reference")]
     EncoderGap { gap_s: f64 },
     #[error("wheel observer: {0}")]
     Observer(ObserverError),
+}
+
+impl InputError {
+    /// A short stable name for counters and logs.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            InputError::NonFinite { .. } => "non_finite",
+            InputError::WrongRobot { .. } => "wrong_robot",
+            InputError::OutOfOrder { .. } => "out_of_order",
+            InputError::FarFuture { .. } => "far_future",
+            InputError::InconsistentTick { .. } => "inconsistent_tick",
+            InputError::TooMany { .. } => "too_many_ids",
+            InputError::EncoderGap { .. } => "encoder_gap",
+            InputError::Observer(_) => "observer",
+        }
+    }
 }
 
 /// Why a solve reply could not be used.

@@ -200,6 +200,18 @@ impl Estimator {
     /// Queues a reading (checked now, applied by [`Self::apply_encoders`]).
     pub fn push_encoders(&mut self, e: Encoders) -> Result<(), InputError> {
         finite("encoder angle", &e.angles_rad)?;
+        // world-sim publishes readings in time order: an older one is a replay, and queued it
+        // would only be refused at the tick after taking the place of a real one.
+        let newest = self.pending.back().or(self.last_encoders.as_ref());
+        if let Some(last) = newest
+            && e.stamp_ns <= last.stamp_ns
+        {
+            return Err(InputError::OutOfOrder {
+                what: "encoder reading",
+                stamp_ns: e.stamp_ns,
+                last_ns: last.stamp_ns,
+            });
+        }
         if self.pending.len() >= MAX_PENDING_ENCODERS {
             self.pending.pop_front();
             self.dropped_encoders += 1;

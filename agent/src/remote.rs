@@ -14,6 +14,9 @@ use atoc_bus::Bus;
 use atoc_protocol::{Id, NodeLoad, SolveReply, SolveRequest};
 use serde::{Deserialize, Serialize};
 
+/// Distinct compute nodes whose loads are kept.
+pub const MAX_NODES: usize = 256;
+
 /// Live compute nodes and their last reported loads.
 #[derive(Debug, Clone, Default)]
 pub struct NodeDirectory {
@@ -39,8 +42,17 @@ impl NodeDirectory {
         &self.live
     }
 
-    pub fn on_load(&mut self, load: NodeLoad) {
+    /// Keeps a node's latest load; refused past [`MAX_NODES`] distinct nodes (node ids are
+    /// free text on the wire: a flood of made-up ones must not grow the map).
+    pub fn on_load(&mut self, load: NodeLoad) -> Result<(), crate::error::InputError> {
+        if !self.loads.contains_key(&load.node) && self.loads.len() >= MAX_NODES {
+            return Err(crate::error::InputError::TooMany {
+                what: "compute nodes",
+                limit: MAX_NODES,
+            });
+        }
         self.loads.insert(load.node.clone(), load);
+        Ok(())
     }
 
     /// `(busy_workers + queue_len) / workers`; `None` without a report.

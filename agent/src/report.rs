@@ -167,6 +167,17 @@ pub struct BadInputCounts {
     /// Samples the bus could not decode or validate, and wrong message types.
     pub bus_rejected: u64,
     pub encoders_dropped: u64,
+    /// Every refusal of the bus and of the agent by reason (`malformed`, `wrong_version`,
+    /// `trailing_bytes`, `non_finite`, `wrong_type`, `wrong_robot`, `out_of_order`,
+    /// `far_future`, `inconsistent_tick`, `queue_full`, …).
+    #[serde(default)]
+    pub reasons: BTreeMap<String, u64>,
+    /// Samples the full inbox dropped (oldest first).
+    #[serde(default)]
+    pub inbox_dropped: u64,
+    /// Most samples waiting in the inbox at once.
+    #[serde(default)]
+    pub inbox_high_water: u64,
 }
 
 /// One agent's run.

@@ -164,7 +164,12 @@ pub async fn run_with_policy(
     refresher.abort();
     drop(token);
     let mut report = core.report();
-    report.bad_inputs.bus_rejected = bus.stats().rejected();
+    let stats = bus.stats();
+    stats.refusals.flush();
+    report.bad_inputs.bus_rejected = stats.rejected();
+    report.bad_inputs.reasons = stats.refusals.counts();
+    report.bad_inputs.inbox_dropped = stats.inbox_dropped();
+    report.bad_inputs.inbox_high_water = stats.inbox_high_water();
     tracing::info!("{report}");
     Ok(report)
 }
@@ -192,38 +197,39 @@ impl Service<'_> {
             .ok()
             .and_then(|k| k.message_kind());
         if expected != Some(msg.kind()) {
-            self.bus
-                .stats()
-                .rejected
-                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            tracing::warn!(%key, got = %msg.kind(), "message of the wrong type for its key");
+            let detail = format!("{} on this key", msg.kind());
+            self.bus.stats().reject("wrong_type", &key, &detail);
             return;
         }
         let result = match msg {
             Message::ClockTick(t) => {
-                self.ticks.push_back(t);
-                Ok(())
+                let last = self.ticks.back().map(|q| q.stamp_ns);
+                self.core
+                    .check_tick(&t, last)
+                    .map(|()| self.ticks.push_back(t))
             }
             Message::EncoderReading(e) => self.core.on_encoders(&e),
             Message::CameraUgv(m) => self.core.on_camera_ugv(&m).map(|_| ()),
             Message::CameraUav(m) => self.core.on_camera_uav(&m).map(|_| ()),
-            Message::NodeLoad(l) => {
-                self.nodes.on_load(l);
-                Ok(())
-            }
+            Message::NodeLoad(l) => self.nodes.on_load(l),
             _ => Ok(()),
         };
         if let Err(e) = result {
-            tracing::warn!(%key, error = %e, "input refused");
+            self.bus.stats().refusals.refuse(e.reason(), &key, &e);
         }
     }
 
     /// One period: plan, remote request if planned, decide, publish.
     async fn serve(&mut self, tick: &ClockTick) {
-        let prepared = match self.core.prepare(tick, self.nodes.live().len()) {
+        let prepared = self.core.prepare(tick, self.nodes.live().len());
+        let refusals = &self.bus.stats().refusals;
+        for e in self.core.take_refused() {
+            refusals.refuse(e.reason(), "encoders", &e);
+        }
+        let prepared = match prepared {
             Ok(p) => p,
             Err(e) => {
-                tracing::warn!(error = %e, "tick refused");
+                refusals.refuse(e.reason(), "clock", &e);
                 return;
             }
         };

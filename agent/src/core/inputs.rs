@@ -14,11 +14,18 @@ pub(crate) struct Inputs {
     pub robot: Id,
     camera: Option<Id>,
     pub est: Estimator,
+    /// Readings the observer refused at a tick, for the service to count by reason and log.
+    pub refused: Vec<InputError>,
 }
 
 impl Inputs {
     pub fn new(robot: Id, camera: Option<Id>, est: Estimator) -> Self {
-        Self { robot, camera, est }
+        Self {
+            robot,
+            camera,
+            est,
+            refused: Vec::new(),
+        }
     }
 
     /// Queues an encoder reading for the tick it belongs to.
@@ -95,7 +102,7 @@ impl Inputs {
     ) -> Option<(DdrState, TargetEstimate)> {
         for e in self.est.apply_encoders(t_k) {
             report.bad_inputs.encoders += 1;
-            tracing::warn!(robot = %self.robot, error = %e, "encoder reading refused");
+            self.refused.push(e);
         }
         report.bad_inputs.encoders_dropped = self.est.dropped_encoders();
         let (state, pose, target) = (

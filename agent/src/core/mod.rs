@@ -52,6 +52,12 @@ use reply::{RemoteJudge, RemoteResult};
 use solution::FreshSolution;
 use tally::Tally;
 
+/// How far past the latest tick an input's stamp (or the next tick) may be: world-sim stamps
+/// encoders at or before their tick and the camera at its tick, so anything later by more
+/// than a few periods is forged or from another run, and taking it would block every real
+/// input after it (they would look out of order).
+pub const MAX_LEAD_NS: u64 = 2_000_000_000;
+
 /// What one period publishes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepOutput {
@@ -134,17 +140,29 @@ impl AgentCore {
 
     /// An encoder reading of this robot (queued for the tick it belongs to).
     pub fn on_encoders(&mut self, r: &EncoderReading) -> Result<(), InputError> {
+        let bad = &mut self.tally.report.bad_inputs.encoders;
+        lead_check(self.last_tick_ns, "encoder reading", r.stamp_ns, bad)?;
         self.inputs.encoders(r, &mut self.tally.report)
     }
 
     /// A camera pose; ignored (`Ok(false)`) when it is another camera's.
     pub fn on_camera_ugv(&mut self, m: &CameraUgv) -> Result<bool, InputError> {
+        let bad = &mut self.tally.report.bad_inputs.camera_ugv;
+        lead_check(self.last_tick_ns, "camera pose", m.stamp_ns, bad)?;
         self.inputs.camera_ugv(m, &mut self.tally.report)
     }
 
     /// A camera target estimate; ignored (`Ok(false)`) when it is another camera's.
     pub fn on_camera_uav(&mut self, m: &CameraUav) -> Result<bool, InputError> {
+        let bad = &mut self.tally.report.bad_inputs.camera_uav;
+        lead_check(self.last_tick_ns, "camera target", m.stamp_ns, bad)?;
         self.inputs.camera_uav(m, &mut self.tally.report)
+    }
+
+    /// Encoder readings refused while feeding the observer at the last ticks (counted in the
+    /// report already), for the service to log by reason.
+    pub fn take_refused(&mut self) -> Vec<InputError> {
+        std::mem::take(&mut self.inputs.refused)
     }
 
     /// Both camera estimates are stamped at or after `t_ns` (lockstep: the period may start).
@@ -169,19 +187,40 @@ impl AgentCore {
 
     // ---- one period ---------------------------------------------------------------------
 
-    /// Step 1 (module docs). A tick not after the previous one is refused.
-    pub fn prepare(&mut self, tick: &ClockTick, live_nodes: usize) -> Result<Prepared, InputError> {
+    /// A tick is refused (and counted) unless it is world-sim's: stamp `step × T_s`, period
+    /// `T_s`, after `last_ns` (the last tick served or queued) by at most [`MAX_LEAD_NS`].
+    /// The service checks ticks as they arrive, so a forged one never takes a real one's
+    /// place in its queue.
+    pub fn check_tick(&mut self, tick: &ClockTick, last_ns: Option<u64>) -> Result<(), InputError> {
         let t_k = tick.stamp_ns;
-        if let Some(last) = self.last_tick_ns
+        let bad = &mut self.tally.report.bad_inputs.ticks;
+        if tick.period_ns != self.ts_ns || tick.step.checked_mul(self.ts_ns) != Some(t_k) {
+            *bad += 1;
+            return Err(InputError::InconsistentTick {
+                step: tick.step,
+                stamp_ns: t_k,
+                period_ns: tick.period_ns,
+                expected_period_ns: self.ts_ns,
+            });
+        }
+        let last_ns = last_ns.max(self.last_tick_ns);
+        if let Some(last) = last_ns
             && t_k <= last
         {
-            self.tally.report.bad_inputs.ticks += 1;
+            *bad += 1;
             return Err(InputError::OutOfOrder {
                 what: "clock tick",
                 stamp_ns: t_k,
                 last_ns: last,
             });
         }
+        lead_check(last_ns, "clock tick", t_k, bad)
+    }
+
+    /// Step 1 (module docs). A tick not after the previous one is refused.
+    pub fn prepare(&mut self, tick: &ClockTick, live_nodes: usize) -> Result<Prepared, InputError> {
+        let t_k = tick.stamp_ns;
+        self.check_tick(tick, self.last_tick_ns)?;
         self.last_tick_ns = Some(t_k);
         let no_plan = |stale_camera_s| Prepared {
             step: tick.step,
@@ -498,4 +537,26 @@ impl AgentCore {
         r.allocator = self.policy.allocator_report();
         r
     }
+}
+
+/// Refuses (and counts in `bad`) a stamp more than [`MAX_LEAD_NS`] after the latest tick.
+fn lead_check(
+    last_tick_ns: Option<u64>,
+    what: &'static str,
+    stamp_ns: u64,
+    bad: &mut u64,
+) -> Result<(), InputError> {
+    let Some(last) = last_tick_ns else {
+        return Ok(());
+    };
+    let limit_ns = last.saturating_add(MAX_LEAD_NS);
+    if stamp_ns > limit_ns {
+        *bad += 1;
+        return Err(InputError::FarFuture {
+            what,
+            stamp_ns,
+            limit_ns,
+        });
+    }
+    Ok(())
 }

@@ -806,16 +806,16 @@ fn the_least_loaded_live_node_is_picked_else_round_robin() {
         rejected: 0,
         busy_replies: 0,
     };
-    d.on_load(load("a", 2, 1, 2));
-    d.on_load(load("b", 1, 0, 4));
+    d.on_load(load("a", 2, 1, 2)).unwrap();
+    d.on_load(load("b", 1, 0, 4)).unwrap();
     // c has not reported: still round robin.
     assert!(d.pick().is_some());
-    d.on_load(load("c", 2, 0, 4));
+    d.on_load(load("c", 2, 0, 4)).unwrap();
     for _ in 0..3 {
         assert_eq!(d.pick(), Some(id("b")));
     }
     // Equal loads alternate.
-    d.on_load(load("c", 1, 0, 4));
+    d.on_load(load("c", 1, 0, 4)).unwrap();
     let picks: Vec<Id> = (0..4).map(|_| d.pick().unwrap()).collect();
     assert!(
         picks.contains(&id("b")) && picks.contains(&id("c")),

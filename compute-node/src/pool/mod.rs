@@ -97,6 +97,8 @@ pub(crate) struct Shared<T> {
     ready: Condvar,
     busy_workers: AtomicU32,
     counters: Counters,
+    /// Requests refused before a worker, by reason (logged rate-limited).
+    refusals: atoc_bus::Refusals,
     times: Mutex<SolveTimes>,
     last_stamp_ns: AtomicU64,
     reply: Arc<ReplyFn<T>>,
@@ -184,6 +186,7 @@ impl<T: Send + 'static> Pool<T> {
             ready: Condvar::new(),
             busy_workers: AtomicU32::new(0),
             counters: Counters::default(),
+            refusals: atoc_bus::Refusals::default(),
             times: Mutex::new(SolveTimes::default()),
             last_stamp_ns: AtomicU64::new(0),
             reply: Arc::new(reply),
@@ -241,11 +244,18 @@ impl<T: Send + 'static> Pool<T> {
             self.shared.format,
             self.shared.max_horizon,
         ) {
-            Err(r) => self
-                .shared
-                .send_rejected(ctx, r.format, r.request_id, r.reason),
+            Err(r) => {
+                let key = self.shared.node.as_str();
+                self.shared.refusals.refuse(r.kind, key, &r.reason);
+                self.shared
+                    .send_rejected(ctx, r.format, r.request_id, r.reason)
+            }
             Ok((request, format)) if request.problem != self.shared.problem => {
                 Counters::bump(&self.shared.counters.problem_mismatch);
+                let key = self.shared.node.as_str();
+                self.shared
+                    .refusals
+                    .refuse("problem_mismatch", key, &request.problem);
                 let reason = format!(
                     "problem fingerprint {:016x} is not this node's {:016x}: the agent and the \
                      node disagree on the NMPC weights, bounds, tolerance, iteration limit, T_s \
@@ -326,6 +336,7 @@ impl<T: Send + 'static> Pool<T> {
             solver_errors: Counters::get(&c.solver_errors),
             problem_mismatch: Counters::get(&c.problem_mismatch),
             queue_depth_max: s.lock().depth_max,
+            refusals: s.refusals.counts(),
             per_horizon: s.times.lock().unwrap_or_else(|p| p.into_inner()).snapshot(),
         }
     }
@@ -335,6 +346,7 @@ impl<T: Send + 'static> Pool<T> {
     /// the threads and returns the final report. Idempotent; blocks for the running solves.
     pub fn shutdown(&self) -> PoolReport {
         self.close_and_join();
+        self.shared.refusals.flush();
         self.report()
     }
 

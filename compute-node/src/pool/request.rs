@@ -9,6 +9,8 @@ pub struct Refusal {
     /// The request's id if it could be read, else 0.
     pub request_id: u64,
     pub reason: String,
+    /// The reason's short stable name, for counters (`malformed`, `non_finite`, …).
+    pub kind: &'static str,
     /// Format of the reply (the request's, when known).
     pub format: WireFormat,
 }
@@ -37,26 +39,33 @@ pub fn parse_request(
     node_format: WireFormat,
     max_horizon: usize,
 ) -> Result<(SolveRequest, WireFormat), Refusal> {
-    let refuse = |request_id, reason: String, format| Refusal {
+    let refuse = |request_id, kind, reason: String, format| Refusal {
         request_id,
         reason,
+        kind,
         format,
     };
     let format = match format_of(encoding) {
         Ok(f) => f.unwrap_or(node_format),
-        Err(reason) => return Err(refuse(0, reason, node_format)),
+        Err(reason) => return Err(refuse(0, "wrong_type", reason, node_format)),
     };
     let Some(bytes) = payload else {
-        return Err(refuse(0, "query without payload".into(), format));
+        return Err(refuse(
+            0,
+            "no_payload",
+            "query without payload".into(),
+            format,
+        ));
     };
     let msg = decode_unvalidated(bytes, format)
-        .map_err(|e| refuse(0, format!("undecodable request: {e}"), format))?;
+        .map_err(|e| refuse(0, e.reason(), format!("undecodable request: {e}"), format))?;
     let kind = msg.kind();
     let req = match msg {
         atoc_protocol::Message::SolveRequest(r) => r,
         _ => {
             return Err(refuse(
                 0,
+                "wrong_type",
                 format!("expected a SolveRequest, got a {kind}"),
                 format,
             ));
@@ -65,6 +74,7 @@ pub fn parse_request(
     if let Err(e) = req.validate() {
         return Err(refuse(
             req.request_id,
+            e.reason(),
             format!("invalid request: {e}"),
             format,
         ));
@@ -72,6 +82,7 @@ pub fn parse_request(
     if usize::from(req.horizon) > max_horizon {
         return Err(refuse(
             req.request_id,
+            "out_of_range",
             format!(
                 "horizon {} above this node's maximum {max_horizon}",
                 req.horizon

@@ -125,5 +125,9 @@ pub struct PoolReport {
     /// The most requests ever waiting for a worker at once.
     #[serde(default)]
     pub queue_depth_max: usize,
+    /// Requests refused before a worker, by reason (`malformed`, `wrong_version`,
+    /// `trailing_bytes`, `non_finite`, `out_of_range`, `wrong_type`, `problem_mismatch`, …).
+    #[serde(default)]
+    pub refusals: std::collections::BTreeMap<String, u64>,
     pub per_horizon: Vec<HorizonStats>,
 }

@@ -8,6 +8,7 @@
 //! `shutdown` turns true (or its sender is dropped), after the pool has finished its
 //! running solves.
 
+pub mod admit;
 pub mod camera;
 mod error;
 pub mod solve;
@@ -41,6 +42,16 @@ pub struct NodeReport {
     pub publish_errors: u64,
     /// Samples the bus refused to decode (malformed truth or ticks).
     pub bus_rejected: u64,
+    /// Every refused sample of the bus and of the node's entry check by reason (solve
+    /// requests are in `pool.refusals`).
+    #[serde(default)]
+    pub refusals: std::collections::BTreeMap<String, u64>,
+    /// Samples the full inbox dropped (oldest first).
+    #[serde(default)]
+    pub inbox_dropped: u64,
+    /// Most samples waiting in the inbox at once.
+    #[serde(default)]
+    pub inbox_high_water: u64,
 }
 
 impl PoolConfig {
@@ -122,6 +133,7 @@ pub async fn run(
         published: 0,
         errors: 0,
     };
+    let mut gate = admit::InputGate::new(keys.clone());
     tracing::info!(node = %cfg.node, camera = cfg.enable_camera, pool = cfg.enable_pool, "compute node up");
 
     while !*shutdown.borrow() {
@@ -141,6 +153,10 @@ pub async fn run(
                     inbox = None; // the bus closed the inbox: stop listening
                     continue;
                 };
+                if let Err(why) = gate.admit(&r.key, &r.msg) {
+                    bus.stats().refusals.refuse(why.reason(), &r.key, &why);
+                    continue;
+                }
                 if let (Message::ClockTick(t), Some(s)) = (&r.msg, &server) {
                     s.pool().observe_stamp(t.stamp_ns);
                 }
@@ -158,6 +174,8 @@ pub async fn run(
         Some(s) => Some(s.stop().await),
         None => None,
     };
+    let stats = bus.stats();
+    stats.refusals.flush();
     Ok(NodeReport {
         node: cfg.node,
         camera_id: cfg.camera_id,
@@ -165,7 +183,10 @@ pub async fn run(
         camera: camera.as_ref().map(CameraFeed::report),
         published: out.published,
         publish_errors: out.errors,
-        bus_rejected: bus.stats().rejected(),
+        bus_rejected: stats.rejected(),
+        refusals: stats.refusals.counts(),
+        inbox_dropped: stats.inbox_dropped(),
+        inbox_high_water: stats.inbox_high_water(),
     })
 }
 

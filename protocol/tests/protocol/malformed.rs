@@ -589,3 +589,38 @@ fn horizon_zero_is_refused_at_decode() {
         );
     }
 }
+
+/// Each class of bad payload has its own counter name (the services count refusals by it).
+#[test]
+fn every_decode_error_names_its_reason() {
+    let m = samples()[3].clone(); // a WheelCmd
+    let good = encode(&m, WireFormat::Postcard);
+    let reason = |bytes: &[u8], enc: &str| decode_with_encoding(bytes, enc).unwrap_err().reason();
+    let pc = POSTCARD_ENCODING;
+    assert_eq!(reason(&good[..good.len() - 1], pc), "malformed");
+    let mut trailing = good.clone();
+    trailing.push(0);
+    assert_eq!(reason(&trailing, pc), "trailing_bytes");
+    assert_eq!(
+        reason(
+            &postcard_with_version(&[PROTOCOL_VERSION as u8 + 1], &m),
+            pc
+        ),
+        "wrong_version"
+    );
+    assert_eq!(reason(&good, "application/postcard;TruthUav"), "wrong_type");
+    assert_eq!(reason(&good, "text/plain"), "unknown_encoding");
+    let Message::WheelCmd(mut cmd) = m else {
+        unreachable!()
+    };
+    cmd.omega_dl_radps = f64::NAN;
+    let nan = encode(&Message::from(cmd), WireFormat::Postcard);
+    assert_eq!(reason(&nan, pc), "non_finite");
+    let tick = ClockTick {
+        stamp_ns: 0,
+        step: 0,
+        period_ns: 0,
+    };
+    let zero = encode(&Message::from(tick), WireFormat::Postcard);
+    assert_eq!(reason(&zero, pc), "out_of_range");
+}

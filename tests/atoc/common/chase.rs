@@ -24,6 +24,8 @@ pub struct ChaseOpts {
     /// Mutual TLS and the router's access control from this `atoc certs` directory: every
     /// service shows its own certificate, the health probes an observer's.
     pub certs: Option<PathBuf>,
+    /// Where each service's stderr goes (`<dir>/<name>.log`); inherited when `None`.
+    pub log_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for ChaseOpts {
@@ -36,6 +38,7 @@ impl Default for ChaseOpts {
             seed: 1,
             router_args: Vec::new(),
             certs: None,
+            log_dir: None,
         }
     }
 }
@@ -48,6 +51,7 @@ pub struct LiveChase {
     pub world: String,
     certs: Option<PathBuf>,
     world_sim: Option<Child>,
+    log_dir: Option<std::path::PathBuf>,
 }
 
 impl LiveChase {
@@ -75,7 +79,11 @@ impl LiveChase {
         if let Some(dir) = &opts.certs {
             router.extend(["--acl".into(), dir.join("acl.json5").display().to_string()]);
         }
-        procs.spawn("atoc", &strs(&router), Stdio::null());
+        let stderr = |name: &str| match &opts.log_dir {
+            Some(d) => Stdio::from(std::fs::File::create(d.join(format!("{name}.log"))).unwrap()),
+            None => Stdio::inherit(),
+        };
+        procs.spawn_with("atoc", &strs(&router), Stdio::null(), stderr("router"));
         let client = [
             "--mode",
             "client",
@@ -90,13 +98,28 @@ impl LiveChase {
         let mut node = client.to_vec();
         node.extend(["--node", "node0"]);
         node.extend(strs(&node_tls));
-        procs.spawn("compute-node", &node, Stdio::null());
+        // The node writes its report to a file (else to its log).
+        let node_report = opts
+            .log_dir
+            .as_ref()
+            .map(|d| d.join("compute-node.json").display().to_string());
+        if let Some(path) = &node_report {
+            node.extend(["--report", path]);
+        }
+        // Piped: the report a service prints when stopped ([`Self::stop`]); nothing else
+        // goes to stdout, so the pipe never fills.
+        procs.spawn_with(
+            "compute-node",
+            &node,
+            Stdio::piped(),
+            stderr("compute-node"),
+        );
         let agent_tls = tls("agent.ugv0");
         let mut agent = client.to_vec();
         agent.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);
         agent.extend(["--clock", opts.clock]);
         agent.extend(strs(&agent_tls));
-        procs.spawn("agent", &agent, Stdio::null());
+        procs.spawn_with("agent", &agent, Stdio::piped(), stderr("agent"));
         let probe = tls("observer.observer");
         for (role, id) in [("compute-node", "node0"), ("agent", "ugv0")] {
             wait_live(&endpoint, world, role, id, &probe);
@@ -107,7 +130,35 @@ impl LiveChase {
             world: world.to_string(),
             certs: opts.certs.clone(),
             world_sim: None,
+            log_dir: opts.log_dir.clone(),
         }
+    }
+
+    /// Stops `name` (`agent` or `compute-node`) with SIGINT, waits (≤ `timeout`) and returns
+    /// the report it printed (JSON).
+    pub fn stop(&mut self, name: &str, timeout: Duration) -> serde_json::Value {
+        let i = self._services.0.iter().position(|(n, _)| n == name);
+        let (_, mut child) = self._services.0.remove(i.expect("a service of the chase"));
+        crate::common::procs::interrupt(&child);
+        let status = crate::common::procs::wait_or_kill(&mut child, timeout);
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "{name} did not stop cleanly: {status:?}"
+        );
+        let mut out = String::new();
+        child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        // The agent prints its report; the node writes it to `--report` (see `services`).
+        if out.trim().is_empty()
+            && let Some(d) = &self.log_dir
+        {
+            out = std::fs::read_to_string(d.join(format!("{name}.json"))).unwrap_or_default();
+        }
+        serde_json::from_str(&out).unwrap_or_else(|e| panic!("{name} report {e}: {out}"))
     }
 
     /// Starts world-sim (once), which runs the chase.
@@ -134,7 +185,10 @@ impl LiveChase {
             .env("RUST_LOG", "warn")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(match &self.log_dir {
+                Some(d) => Stdio::from(std::fs::File::create(d.join("world-sim.log")).unwrap()),
+                None => Stdio::inherit(),
+            })
             .spawn()
             .expect("starting world-sim");
         self.world_sim = Some(world_sim);

@@ -25,12 +25,17 @@ pub struct Procs(pub Vec<(String, Child)>);
 impl Procs {
     /// Starts `name` (a workspace binary) with warnings-only logs.
     pub fn spawn(&mut self, name: &str, args: &[&str], stdout: Stdio) {
+        self.spawn_with(name, args, stdout, Stdio::inherit());
+    }
+
+    /// [`Self::spawn`] with stderr given too.
+    pub fn spawn_with(&mut self, name: &str, args: &[&str], stdout: Stdio, stderr: Stdio) {
         let child = Command::new(bin(name))
             .args(args)
             .env("RUST_LOG", "warn")
             .stdin(Stdio::null())
             .stdout(stdout)
-            .stderr(Stdio::inherit())
+            .stderr(stderr)
             .spawn()
             .unwrap_or_else(|e| panic!("starting {name}: {e}"));
         self.0.push((name.to_string(), child));

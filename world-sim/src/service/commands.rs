@@ -1,18 +1,21 @@
 //! Wheel commands in: the `ugv/*/cmd` subscription and the checks a command passes before
 //! the world queues it at `stamp_ns + delay_ns`.
 //!
-//! A command is refused (counted, logged at warn, the run goes on) when its bytes do not
+//! The subscription feeds the period loop through a bounded queue ([`COMMAND_QUEUE`]) that
+//! drops its OLDEST commands when full: the loop drains it before every truth step, so it
+//! fills only under a flood, and then the newest commands (the ones the control loop acts
+//! on; older ones are superseded or refused as stale) are the ones kept. Drops are counted.
+//!
+//! A command is refused (counted under its reason, logged at warn rate-limited, the run
+//! goes on) when its bytes do not
 //! decode or validate (the bus codec: malformed, NaN, wrong type), its key names a robot the
 //! world does not have, its `robot` field disagrees with its key, its stamp is after the
 //! latest tick (no agent can have seen that state), or it is older than the robot's latest
 //! accepted command (it would take effect at once and undo the newer one).
 
-use std::sync::atomic::Ordering;
-
-use atoc_bus::Bus;
 use atoc_bus::bus::decode_counted;
+use atoc_bus::{BoundedRx, Bus, bounded};
 use atoc_protocol::{Id, KeyKind, Keys, Message, WheelCmd};
-use tokio::sync::mpsc;
 
 use super::error::ServiceError;
 
@@ -29,19 +32,16 @@ pub(crate) enum Incoming {
     },
 }
 
+/// Commands the queue holds: many periods of every robot's command at the thesis rates.
+pub const COMMAND_QUEUE: usize = 1024;
+
 /// Subscribe to every robot's command key. The callback only decodes and forwards, so it
 /// never blocks zenoh.
 pub(crate) async fn subscribe(
     bus: &Bus,
-) -> Result<
-    (
-        zenoh::pubsub::Subscriber<()>,
-        mpsc::UnboundedReceiver<Incoming>,
-    ),
-    ServiceError,
-> {
-    let (tx, rx) = mpsc::unbounded_channel();
+) -> Result<(zenoh::pubsub::Subscriber<()>, BoundedRx<Incoming>), ServiceError> {
     let stats = bus.stats().clone();
+    let (tx, rx) = bounded(COMMAND_QUEUE, stats.clone());
     let sub = bus
         .session()
         .declare_subscriber(bus.keys().wheel_cmd_all())
@@ -52,8 +52,8 @@ pub(crate) async fn subscribe(
             let item = match decode_counted(&stats, &key, &bytes, &encoding) {
                 Some(Message::WheelCmd(cmd)) => Incoming::Cmd { key, cmd },
                 Some(other) => {
-                    stats.rejected.fetch_add(1, Ordering::Relaxed);
-                    tracing::warn!(key, got = %other.kind(), "expected a WheelCmd");
+                    let detail = format!("expected a WheelCmd, got {}", other.kind());
+                    stats.reject("wrong_type", &key, &detail);
                     Incoming::Undecodable { key }
                 }
                 None => Incoming::Undecodable { key },
@@ -78,6 +78,19 @@ pub enum Rejection {
     FromTheFuture { stamp_ns: u64, tick_ns: u64 },
     #[error("stamped {stamp_ns} ns, older than the robot's latest command {latest_ns} ns")]
     Stale { stamp_ns: u64, latest_ns: u64 },
+}
+
+impl Rejection {
+    /// A short stable name for counters and logs.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Rejection::BadKey(_) => "bad_key",
+            Rejection::UnknownRobot(_) => "unknown_robot",
+            Rejection::RobotMismatch { .. } => "wrong_robot",
+            Rejection::FromTheFuture { .. } => "far_future",
+            Rejection::Stale { .. } => "stale",
+        }
+    }
 }
 
 /// Per-robot command bookkeeping: which robots answered the current period, the latest

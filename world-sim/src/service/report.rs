@@ -44,6 +44,17 @@ pub struct WorldReport {
     /// Times each robot's command watchdog stopped its wheels.
     #[serde(default)]
     pub watchdog_stops: BTreeMap<String, u64>,
+    /// Every refused command by reason (`malformed`, `wrong_version`, `trailing_bytes`,
+    /// `non_finite`, `out_of_range`, `wrong_type`, `unknown_robot`, `wrong_robot`,
+    /// `far_future`, `stale`, `bad_key`, `queue_full`, …).
+    #[serde(default)]
+    pub refusals: BTreeMap<String, u64>,
+    /// Commands the full command queue dropped (oldest first).
+    #[serde(default)]
+    pub queue_dropped: u64,
+    /// Most commands waiting in the queue at once.
+    #[serde(default)]
+    pub queue_high_water: u64,
 }
 
 impl WorldReport {

@@ -4,8 +4,10 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use atoc_bus::Bus;
+use atoc_bus::{BoundedRx, BusStats};
 use atoc_protocol::{ClockMode, ClockTick, Id, Role};
-use tokio::sync::{mpsc, watch};
+use std::sync::Arc;
+use tokio::sync::watch;
 use tokio::time::Instant;
 
 use super::commands::{self, CommandGate, Incoming};
@@ -124,6 +126,7 @@ pub async fn run_with_scenario(
         world,
         publishers,
         inbox,
+        stats: bus.stats().clone(),
         timing,
         clock: cfg.clock,
         realtime_factor: cfg.realtime_factor,
@@ -142,6 +145,7 @@ pub async fn run_with_scenario(
     }
     let wall_time_s = sim.start.elapsed().as_secs_f64();
     let missed_deadlines = sim.per_robot(&sim.missed);
+    bus.stats().refusals.flush();
     let report = WorldReport {
         world_id: world_id.to_string(),
         scenario: scenario_name,
@@ -160,6 +164,9 @@ pub async fn run_with_scenario(
         agents_on_other_worlds: peers.agents_elsewhere,
         scores: sim.scores_by_robot(),
         watchdog_stops: sim.per_robot(&sim.watchdog.stops),
+        refusals: bus.stats().refusals.counts(),
+        queue_dropped: bus.stats().inbox_dropped(),
+        queue_high_water: bus.stats().inbox_high_water(),
     };
     tracing::info!(
         steps = report.steps,
@@ -179,7 +186,9 @@ struct Sim {
     world: World,
     gate: CommandGate,
     publishers: Publishers,
-    inbox: mpsc::UnboundedReceiver<Incoming>,
+    inbox: BoundedRx<Incoming>,
+    /// The bus's counters: refusals by reason, queue drops.
+    stats: Arc<BusStats>,
     timing: Timing,
     clock: ClockMode,
     realtime_factor: f64,
@@ -251,7 +260,7 @@ impl Sim {
 
     /// Apply what arrived, then integrate to `t_ns`.
     fn advance_to(&mut self, t_ns: u64) -> Result<(), ServiceError> {
-        while let Ok(item) = self.inbox.try_recv() {
+        while let Some(item) = self.inbox.try_recv() {
             self.handle(item);
         }
         self.world.advance_to(t_ns)?;
@@ -270,7 +279,7 @@ impl Sim {
         let index = match self.gate.admit(&key, &cmd) {
             Ok(i) => i,
             Err(why) => {
-                tracing::warn!(key, stamp_ns = cmd.stamp_ns, reason = %why, "rejected a command");
+                self.stats.refusals.refuse(why.reason(), &key, &why);
                 self.rejected += 1;
                 return;
             }
@@ -288,7 +297,7 @@ impl Sim {
                 self.applied += 1;
             }
             Err(e) => {
-                tracing::warn!(key, error = %e, "the world refused a command");
+                self.stats.refusals.refuse("world_refused", &key, &e);
                 self.rejected += 1;
             }
         }
