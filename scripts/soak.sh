@@ -71,7 +71,8 @@ sleep 5
 sample "start"
 for m in $(seq 1 "$minutes"); do
     # Sleep to the next minute, or less if world-sim ends first.
-    for _ in $(seq 1 60); do kill -0 "$world_sim" 2>/dev/null || break; sleep 1; done
+    # (`end` rows: the last one taken while world-sim still ran is the table's end.)
+    for _ in $(seq 1 60); do kill -0 "$world_sim" 2>/dev/null || break; sample "end"; sleep 1; done
     kill -0 "$world_sim" 2>/dev/null || break
     sample "${m}min"
 done

@@ -11,11 +11,12 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use atoc_bus::{Bus, MonotonicClock, Received};
+use atoc_control::Clock;
 use atoc_protocol::{ClockMode, ClockTick, Id, Message, Role};
 use tokio::sync::watch;
 
 use crate::config::{AgentConfig, TimingMode};
-use crate::core::AgentCore;
+use crate::core::{AgentCore, RESYNC_AFTER_S};
 use crate::error::AgentError;
 use crate::policy::{self, Policy};
 use crate::remote::{self, NodeDirectory, RemoteAttempt};
@@ -114,6 +115,7 @@ pub async fn run_with_policy(
         wall: MonotonicClock::new(),
         cmd_key: keys.wheel_cmd(&robot),
         decision_key: keys.decision(&robot),
+        last_tick_wall_s: None,
         remote_timeout: Duration::from_secs_f64(match cfg.timing {
             TimingMode::Measured => cfg.remote_deadline_s,
             TimingMode::Modeled => cfg.remote_deadline_s.max(cfg.modeled.wall_timeout_s),
@@ -184,6 +186,9 @@ struct Service<'a> {
     cmd_key: String,
     decision_key: String,
     remote_timeout: Duration,
+    /// Wall time of the last accepted tick (the world's clock is silent past
+    /// [`RESYNC_AFTER_S`]).
+    last_tick_wall_s: Option<f64>,
 }
 
 impl Service<'_> {
@@ -204,9 +209,14 @@ impl Service<'_> {
         let result = match msg {
             Message::ClockTick(t) => {
                 let last = self.ticks.back().map(|q| q.stamp_ns);
-                self.core
-                    .check_tick(&t, last)
-                    .map(|()| self.ticks.push_back(t))
+                let now_s = self.wall.now_s();
+                let silent = self
+                    .last_tick_wall_s
+                    .is_none_or(|at| now_s - at >= RESYNC_AFTER_S);
+                self.core.check_tick(&t, last, silent).map(|()| {
+                    self.last_tick_wall_s = Some(now_s);
+                    self.ticks.push_back(t);
+                })
             }
             Message::EncoderReading(e) => self.core.on_encoders(&e),
             Message::CameraUgv(m) => self.core.on_camera_ugv(&m).map(|_| ()),

@@ -58,6 +58,12 @@ use tally::Tally;
 /// input after it (they would look out of order).
 pub const MAX_LEAD_NS: u64 = 2_000_000_000;
 
+/// Wall time without an accepted tick after which a tick past [`MAX_LEAD_NS`] is taken as the
+/// world's clock again (the link was down, the world went on), not as a forgery: while the
+/// world's ticks arrive, a forged far-future tick never gets in; after an outage the robot
+/// resumes instead of refusing every tick for ever.
+pub const RESYNC_AFTER_S: f64 = 1.0;
+
 /// What one period publishes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepOutput {
@@ -190,8 +196,14 @@ impl AgentCore {
     /// A tick is refused (and counted) unless it is world-sim's: stamp `step × T_s`, period
     /// `T_s`, after `last_ns` (the last tick served or queued) by at most [`MAX_LEAD_NS`].
     /// The service checks ticks as they arrive, so a forged one never takes a real one's
-    /// place in its queue.
-    pub fn check_tick(&mut self, tick: &ClockTick, last_ns: Option<u64>) -> Result<(), InputError> {
+    /// place in its queue. `clock_silent`: no tick was accepted for [`RESYNC_AFTER_S`] of wall
+    /// time, so the lead is not checked.
+    pub fn check_tick(
+        &mut self,
+        tick: &ClockTick,
+        last_ns: Option<u64>,
+        clock_silent: bool,
+    ) -> Result<(), InputError> {
         let t_k = tick.stamp_ns;
         let bad = &mut self.tally.report.bad_inputs.ticks;
         if tick.period_ns != self.ts_ns || tick.step.checked_mul(self.ts_ns) != Some(t_k) {
@@ -214,13 +226,18 @@ impl AgentCore {
                 last_ns: last,
             });
         }
+        if clock_silent {
+            return Ok(());
+        }
         lead_check(last_ns, "clock tick", t_k, bad)
     }
 
     /// Step 1 (module docs). A tick not after the previous one is refused.
     pub fn prepare(&mut self, tick: &ClockTick, live_nodes: usize) -> Result<Prepared, InputError> {
         let t_k = tick.stamp_ns;
-        self.check_tick(tick, self.last_tick_ns)?;
+        // The lead was checked on arrival (the service), or the ticks are the world's own (in
+        // process): only the order here.
+        self.check_tick(tick, self.last_tick_ns, true)?;
         self.last_tick_ns = Some(t_k);
         let no_plan = |stale_camera_s| Prepared {
             step: tick.step,

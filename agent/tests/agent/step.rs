@@ -225,6 +225,34 @@ fn non_finite_and_foreign_inputs_are_refused_without_touching_the_estimate() {
     assert_eq!(c.report().bad_inputs.ticks, 1);
 }
 
+/// On arrival: a forged far-future tick is refused while the world's clock runs, and after a
+/// silent clock (an outage) the world's next tick is taken however far on; order still holds.
+#[test]
+fn a_far_future_tick_is_refused_unless_the_clock_was_silent() {
+    let mut c = core(config(PlacementMode::Onboard, TimingMode::Modeled));
+    c.check_tick(&tick(0), None, true).unwrap();
+    c.prepare(&tick(0), 0).unwrap();
+    let far = tick(1_000);
+    assert!(matches!(
+        c.check_tick(&far, Some(0), false),
+        Err(InputError::FarFuture { .. })
+    ));
+    assert!(c.check_tick(&tick(1), Some(0), false).is_ok());
+    assert!(c.check_tick(&far, Some(0), true).is_ok());
+    c.prepare(&far, 0).unwrap();
+    assert!(matches!(
+        c.check_tick(&tick(999), Some(far.stamp_ns), true),
+        Err(InputError::OutOfOrder { .. })
+    ));
+    let mut odd = tick(1_001);
+    odd.stamp_ns += 1;
+    assert!(matches!(
+        c.check_tick(&odd, Some(far.stamp_ns), true),
+        Err(InputError::InconsistentTick { .. })
+    ));
+    assert_eq!(c.report().bad_inputs.ticks, 3);
+}
+
 #[test]
 fn delay_compensation_predicts_the_state_the_model_reaches() {
     let mut cfg = config(PlacementMode::Onboard, TimingMode::Modeled);

@@ -13,6 +13,11 @@ use atoc_protocol::{Id, KeyKind, Keys, Message, MessageKind};
 /// truth at most one period ahead of its last tick).
 pub const MAX_LEAD_NS: u64 = 2_000_000_000;
 
+/// Wall time without an admitted tick after which a tick past [`MAX_LEAD_NS`] is taken as the
+/// world's clock again (after an outage), as the agent does; while the world's ticks arrive,
+/// a forged far-future one never gets in.
+pub const RESYNC_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// Distinct robots the node tracks; truth for more is refused (ids are free text on the
 /// wire, and each one seen costs memory and an estimate per tick).
 pub const MAX_ROBOTS: usize = 64;
@@ -94,7 +99,9 @@ impl InputGate {
     }
 
     /// Checks `msg`, which arrived on `key`; an admitted tick becomes the latest.
-    pub fn admit(&mut self, key: &str, msg: &Message) -> Result<(), Refused> {
+    /// `clock_silent`: no tick was admitted for [`RESYNC_AFTER`], so a tick's lead is not
+    /// checked.
+    pub fn admit(&mut self, key: &str, msg: &Message, clock_silent: bool) -> Result<(), Refused> {
         let kind = self.keys.parse(key).ok();
         let expected = kind.as_ref().and_then(KeyKind::message_kind);
         if expected != Some(msg.kind()) {
@@ -139,7 +146,9 @@ impl InputGate {
                         last_ns,
                     });
                 }
-                self.lead(t.stamp_ns)?;
+                if !clock_silent {
+                    self.lead(t.stamp_ns)?;
+                }
                 self.last_tick_ns = Some(t.stamp_ns);
                 Ok(())
             }
@@ -190,14 +199,15 @@ mod tests {
         let mut g = InputGate::new(keys.clone());
         let r1 = Id::new("r1").unwrap();
         let (clock, tu, tg) = (keys.clock(), keys.truth_uav(), keys.truth_ugv(&r1));
-        assert_eq!(g.admit(&tu, &uav(0)), Ok(()));
-        assert_eq!(g.admit(&tg, &ugv("r1", 0)), Ok(()));
-        assert_eq!(g.admit(&clock, &tick(0)), Ok(()));
-        assert_eq!(g.admit(&tu, &uav(10_000_000)), Ok(()));
-        assert_eq!(g.admit(&tu, &uav(TS)), Ok(()));
-        assert_eq!(g.admit(&clock, &tick(1)), Ok(()));
-        let reason =
-            |g: &mut InputGate, key: &str, m: Message| g.admit(key, &m).unwrap_err().reason();
+        assert_eq!(g.admit(&tu, &uav(0), false), Ok(()));
+        assert_eq!(g.admit(&tg, &ugv("r1", 0), false), Ok(()));
+        assert_eq!(g.admit(&clock, &tick(0), false), Ok(()));
+        assert_eq!(g.admit(&tu, &uav(10_000_000), false), Ok(()));
+        assert_eq!(g.admit(&tu, &uav(TS), false), Ok(()));
+        assert_eq!(g.admit(&clock, &tick(1), false), Ok(()));
+        let reason = |g: &mut InputGate, key: &str, m: Message| {
+            g.admit(key, &m, false).unwrap_err().reason()
+        };
         assert_eq!(reason(&mut g, &tu, uav(TS)), "stale");
         assert_eq!(reason(&mut g, &tu, uav(u64::MAX / 2)), "far_future");
         assert_eq!(reason(&mut g, &tg, ugv("r2", 2 * TS)), "wrong_robot");
@@ -211,7 +221,12 @@ mod tests {
         };
         assert_eq!(reason(&mut g, &clock, bad.into()), "inconsistent_tick");
         // None of the refused ticks moved the latest one.
-        assert_eq!(g.admit(&clock, &tick(2)), Ok(()));
+        assert_eq!(g.admit(&clock, &tick(2), false), Ok(()));
+        // After a silent clock (an outage), the world's next tick is taken however far on,
+        // and what follows it is checked against it.
+        assert_eq!(g.admit(&clock, &tick(1_000_000), true), Ok(()));
+        assert_eq!(g.admit(&tu, &uav(1_000_000 * TS + 1), false), Ok(()));
+        assert_eq!(reason(&mut g, &clock, tick(3)), "out_of_order");
     }
 
     #[test]
@@ -220,13 +235,16 @@ mod tests {
         let mut g = InputGate::new(keys.clone());
         for i in 0..MAX_ROBOTS {
             let r = Id::new(format!("r{i}")).unwrap();
-            assert_eq!(g.admit(&keys.truth_ugv(&r), &ugv(r.as_str(), 1)), Ok(()));
+            assert_eq!(
+                g.admit(&keys.truth_ugv(&r), &ugv(r.as_str(), 1), false),
+                Ok(())
+            );
         }
         let extra = Id::new("extra").unwrap();
-        let got = g.admit(&keys.truth_ugv(&extra), &ugv("extra", 1));
+        let got = g.admit(&keys.truth_ugv(&extra), &ugv("extra", 1), false);
         assert_eq!(got.unwrap_err().reason(), "too_many_robots");
         // A robot already seen still gets in.
         let r0 = Id::new("r0").unwrap();
-        assert_eq!(g.admit(&keys.truth_ugv(&r0), &ugv("r0", 2)), Ok(()));
+        assert_eq!(g.admit(&keys.truth_ugv(&r0), &ugv("r0", 2), false), Ok(()));
     }
 }

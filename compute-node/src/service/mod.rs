@@ -134,6 +134,7 @@ pub async fn run(
         errors: 0,
     };
     let mut gate = admit::InputGate::new(keys.clone());
+    let mut last_tick_at: Option<std::time::Instant> = None;
     tracing::info!(node = %cfg.node, camera = cfg.enable_camera, pool = cfg.enable_pool, "compute node up");
 
     while !*shutdown.borrow() {
@@ -153,9 +154,13 @@ pub async fn run(
                     inbox = None; // the bus closed the inbox: stop listening
                     continue;
                 };
-                if let Err(why) = gate.admit(&r.key, &r.msg) {
+                let silent = last_tick_at.is_none_or(|at| at.elapsed() >= admit::RESYNC_AFTER);
+                if let Err(why) = gate.admit(&r.key, &r.msg, silent) {
                     bus.stats().refusals.refuse(why.reason(), &r.key, &why);
                     continue;
+                }
+                if matches!(r.msg, Message::ClockTick(_)) {
+                    last_tick_at = Some(std::time::Instant::now());
                 }
                 if let (Message::ClockTick(t), Some(s)) = (&r.msg, &server) {
                     s.pool().observe_stamp(t.stamp_ns);
