@@ -4,7 +4,7 @@
 # MINUTES (default 10) of realtime, and samples every service's RSS (VmRSS) at start, every
 # minute and at the end. Prints the RSS table, the queue depths and the counters from the
 # services' reports. Exits 1 when a service's RSS grew, from the first sample after the
-# one-minute warm-up to the end, by more than RSS_GROWTH_MB (default 16 MB) — memory must stay
+# one-minute warm-up to the end, by more than RSS_GROWTH_MB (default 2 MB) — memory must stay
 # flat. Not part of CI:
 #   scripts/soak.sh 10
 # ATOC_PROFILE=debug uses the binaries `cargo test --workspace` built (target/debug) instead of
@@ -12,7 +12,7 @@
 set -euo pipefail
 
 minutes="${1:-10}"
-growth_mb="${RSS_GROWTH_MB:-16}"
+growth_mb="${RSS_GROWTH_MB:-2}"
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 profile="${ATOC_PROFILE:-release}"
