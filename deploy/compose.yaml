@@ -96,8 +96,10 @@ services:
 
   node0:
     <<: *client
-    # Each node has its camera (cam0, cam1) and its pool; the agents take either camera.
-    command: ["/usr/local/bin/compute-node", "--node", "node0", "--camera-id", "cam0"]
+    # Each node has its camera (cam0, cam1) and its pool; the agents take either camera. The
+    # cameras render their frames and detect the tags with AprilTag (docs/camera.md).
+    command: ["/usr/local/bin/compute-node", "--node", "node0", "--camera-id", "cam0",
+              "--camera-kind", "rendered"]
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "compute-node", "--id", "node0",
@@ -105,7 +107,8 @@ services:
 
   node1:
     <<: *client
-    command: ["/usr/local/bin/compute-node", "--node", "node1", "--camera-id", "cam1"]
+    command: ["/usr/local/bin/compute-node", "--node", "node1", "--camera-id", "cam1",
+              "--camera-kind", "rendered"]
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/atoc", "health", "--role", "compute-node", "--id", "node1",

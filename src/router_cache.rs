@@ -30,11 +30,13 @@ pub const MAX_PAYLOAD_BYTES: usize = 64 * 1024;
 /// The sub-trees of `atoc/<world>/` the cache keeps and answers: every published key, and not
 /// `nmpc/solve/*` (the compute nodes' queryables) nor `alive/**` (liveliness tokens). The
 /// queryables are declared on these, never on `atoc/<world>/**`, so that solve queries never
-/// reach the router.
-pub const FAMILIES: [&str; 6] = [
+/// reach the router. The camera's estimates only: its frames (`camera/<cam>/image`) are large
+/// and for watching.
+pub const FAMILIES: [&str; 7] = [
     "truth/**",
     "ugv/**",
-    "camera/**",
+    "camera/*/ugv/*",
+    "camera/*/uav",
     "compute/**",
     "agent/**",
     "clock",
@@ -53,7 +55,8 @@ pub fn is_cached(kind: &KeyKind) -> bool {
         | KeyKind::ComputeLoad { .. }
         | KeyKind::Decision { .. }
         | KeyKind::Clock => true,
-        KeyKind::NmpcSolve { .. } | KeyKind::Alive { .. } => false,
+        // Frames are large (past MAX_PAYLOAD_BYTES) and only for watching: not state.
+        KeyKind::NmpcSolve { .. } | KeyKind::Alive { .. } | KeyKind::CameraImage { .. } => false,
     }
 }
 
@@ -493,6 +496,7 @@ mod tests {
                 robot: id("r"),
             },
             KeyKind::CameraUav { cam: id("c") },
+            KeyKind::CameraImage { cam: id("c") },
             KeyKind::NmpcSolve { node: id("n") },
             KeyKind::ComputeLoad { node: id("n") },
             KeyKind::Decision { robot: id("r") },

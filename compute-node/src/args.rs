@@ -23,6 +23,10 @@ pub struct ComputeNodeOverrides {
     /// Do not run the camera (a pure solver node).
     #[arg(long)]
     pub no_camera: bool,
+    /// The camera: `model` (the noise model) or `rendered` (rendered frames and AprilTag
+    /// detection); overrides `camera.kind`.
+    #[arg(long, env = "ATOC_CAMERA_KIND", value_parser = parse_camera_kind)]
+    pub camera_kind: Option<crate::camera::CameraKind>,
     /// Write the final report (JSON) to this file; otherwise it is logged.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -48,7 +52,18 @@ impl ComputeNodeOverrides {
         if self.no_camera {
             cfg.enable_camera = false;
         }
+        if let Some(kind) = self.camera_kind {
+            cfg.camera.kind = kind;
+        }
         Ok(())
+    }
+}
+
+fn parse_camera_kind(s: &str) -> Result<crate::camera::CameraKind, String> {
+    match s {
+        "model" => Ok(crate::camera::CameraKind::Model),
+        "rendered" => Ok(crate::camera::CameraKind::Rendered),
+        other => Err(format!("{other:?}: expected model or rendered")),
     }
 }
 

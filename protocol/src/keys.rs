@@ -76,6 +76,8 @@ pub enum KeyKind {
     CameraUgv { cam: Id, robot: Id },
     /// `camera/<cam>/uav`
     CameraUav { cam: Id },
+    /// `camera/<cam>/image`
+    CameraImage { cam: Id },
     /// `nmpc/solve/<node>` (queryable)
     NmpcSolve { node: Id },
     /// `compute/<node>/load`
@@ -100,6 +102,7 @@ impl KeyKind {
             KeyKind::WheelCmd { .. } => MessageKind::WheelCmd,
             KeyKind::CameraUgv { .. } => MessageKind::CameraUgv,
             KeyKind::CameraUav { .. } => MessageKind::CameraUav,
+            KeyKind::CameraImage { .. } => MessageKind::CameraImage,
             KeyKind::NmpcSolve { .. } => MessageKind::SolveRequest,
             KeyKind::ComputeLoad { .. } => MessageKind::NodeLoad,
             KeyKind::Decision { .. } => MessageKind::Decision,
@@ -117,6 +120,7 @@ impl KeyKind {
             KeyKind::WheelCmd { robot } => format!("ugv/{robot}/cmd"),
             KeyKind::CameraUgv { cam, robot } => format!("camera/{cam}/ugv/{robot}"),
             KeyKind::CameraUav { cam } => format!("camera/{cam}/uav"),
+            KeyKind::CameraImage { cam } => format!("camera/{cam}/image"),
             KeyKind::NmpcSolve { node } => format!("nmpc/solve/{node}"),
             KeyKind::ComputeLoad { node } => format!("compute/{node}/load"),
             KeyKind::Decision { robot } => format!("agent/{robot}/decision"),
@@ -151,6 +155,7 @@ pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
             robot: id(robot)?,
         },
         ["camera", cam, "uav"] => KeyKind::CameraUav { cam: id(cam)? },
+        ["camera", cam, "image"] => KeyKind::CameraImage { cam: id(cam)? },
         ["nmpc", "solve", node] => KeyKind::NmpcSolve { node: id(node)? },
         ["compute", node, "load"] => KeyKind::ComputeLoad { node: id(node)? },
         ["agent", robot, "decision"] => KeyKind::Decision { robot: id(robot)? },
@@ -239,6 +244,10 @@ impl Keys {
     /// `atoc/<w>/camera/<cam>/uav`: [`crate::CameraUav`].
     pub fn camera_uav(&self, cam: &Id) -> String {
         self.sel(&format!("camera/{cam}/uav"))
+    }
+    /// `atoc/<w>/camera/<cam>/image`: [`crate::CameraImage`] (decimated frames).
+    pub fn camera_image(&self, cam: &Id) -> String {
+        self.sel(&format!("camera/{cam}/image"))
     }
     /// `atoc/<w>/nmpc/solve/<node>`: queryable, [`crate::SolveRequest`] → [`crate::SolveReply`].
     pub fn nmpc_solve(&self, node: &Id) -> String {

@@ -24,6 +24,7 @@ macro_rules! with_messages {
             NodeLoad,
             Decision,
             ClockTick,
+            CameraImage,
         );
     };
 }

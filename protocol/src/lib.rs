@@ -17,6 +17,7 @@
 //! | `ugv/<robot>/cmd` | [`WheelCmd`] | agent |
 //! | `camera/<cam>/ugv/<robot>` | [`CameraUgv`] | compute-node (camera) |
 //! | `camera/<cam>/uav` | [`CameraUav`] | compute-node (camera) |
+//! | `camera/<cam>/image` | [`CameraImage`] (decimated frames of the rendered camera) | compute-node (camera) |
 //! | `nmpc/solve/<node>` | query [`SolveRequest`], reply [`SolveReply`] | agent queries; compute-node `<node>` replies (queryable) |
 //! | `compute/<node>/load` | [`NodeLoad`] | compute-node |
 //! | `agent/<robot>/decision` | [`Decision`] | agent |

@@ -88,6 +88,7 @@ impl Message {
             Message::NodeLoad(m) => Some(m.stamp_ns),
             Message::Decision(m) => Some(m.stamp_ns),
             Message::ClockTick(m) => Some(m.stamp_ns),
+            Message::CameraImage(m) => Some(m.stamp_ns),
         }
     }
 }

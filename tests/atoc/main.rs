@@ -1,5 +1,6 @@
 //! The `atoc` crate's integration tests, one binary (each test binary links zenoh once).
 mod bench_remote;
+mod camera;
 mod cli;
 mod common;
 mod compose;

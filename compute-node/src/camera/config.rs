@@ -12,11 +12,15 @@ use serde::{Deserialize, Serialize};
 
 use super::error::CameraError;
 use super::frames::isometry_from_rpy;
+use super::imaging::{CameraKind, RenderedConfig};
 
 /// Everything the camera estimator needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
+    /// `model` (default: the noise model on the true poses, [`DetectorConfig`]) or `rendered`
+    /// (frames drawn from the true poses and AprilTag detection, [`RenderedConfig`]).
+    pub kind: CameraKind,
     /// Frame rate, Hz. Default 30 (a common camera rate). It sets the
     /// Butterworth sample period; [`super::CameraEstimator::observe`] is called once per frame.
     pub rate_hz: f64,
@@ -30,11 +34,17 @@ pub struct CameraConfig {
     pub ugv_filter: UgvFilterConfig,
     /// The quadrotor projection 3.2.10–3.2.13.
     pub projection: ProjectionConfig,
+    /// The rendered camera's sensor, scene and detector (used when `kind = "rendered"`; its
+    /// latency is `detector.latency_s`, and `detector`'s noise figures stay the filters'
+    /// measurement covariance).
+    pub rendered: RenderedConfig,
 }
 
 impl Default for CameraConfig {
     fn default() -> Self {
         Self {
+            kind: CameraKind::Model,
+            rendered: RenderedConfig::default(),
             rate_hz: 30.0,
             world_from_camera: CameraPose::default(),
             detector: DetectorConfig::default(),
@@ -50,18 +60,22 @@ impl Default for CameraConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraPose {
-    /// Camera centre in the world frame, m. Default `[0, 0, 10]`: 10 m above the origin.
+    /// Camera centre in the world frame, m. Default `[2, −3.5, 7.5]`: on a mast at the side of
+    /// the arena, like Fig. 4.1 (the thesis scenario flies over x ∈ [0, 4.7], y ∈ [0, 3.1] m).
     pub position_m: [f64; 3],
-    /// Orientation of the camera frame in the world frame, rad. Default `[π, 0, 0]`: optical
-    /// axis pointing straight down (−z world), image x along world x, image y along world −y.
+    /// Orientation of the camera frame in the world frame, rad. Default
+    /// `[atan2(5, 7.5) − π, 0, 0]`: the optical axis through `(2, 1.5, 0)`, 56° below the
+    /// horizon, image x along world x. Looking down at a slant rather than straight down keeps
+    /// the quadrotor, 1 m above the robot, from hiding the robot's tag; with the default
+    /// intrinsics the floor is seen over x ∈ [−2, 6], y ∈ [−2, 8] m.
     pub rpy_rad: [f64; 3],
 }
 
 impl Default for CameraPose {
     fn default() -> Self {
         Self {
-            position_m: [0.0, 0.0, 10.0],
-            rpy_rad: [std::f64::consts::PI, 0.0, 0.0],
+            position_m: [2.0, -3.5, 7.5],
+            rpy_rad: [-2.5535900500422257, 0.0, 0.0],
         }
     }
 }
@@ -88,6 +102,11 @@ pub struct DetectorConfig {
     /// Time from taking a frame to its measurement being available, s. Default 0 (5.1,
     /// assumption 4).
     pub latency_s: f64,
+    /// If set, the position noise grows with the tag's distance `d` from the camera as a pinhole
+    /// makes it: the lateral standard deviations scale with `d/d_ref`, the depth one with
+    /// `(d/d_ref)²`, and `position_std_m` is their value at `d_ref`, m. Default none (constant).
+    /// The shipped calibration of the rendered camera sets it (docs/camera.md).
+    pub reference_distance_m: Option<f64>,
 }
 
 impl Default for DetectorConfig {
@@ -97,6 +116,7 @@ impl Default for DetectorConfig {
             orientation_std_rad: 0.01,
             dropout_probability: 0.0,
             latency_s: 0.0,
+            reference_distance_m: None,
         }
     }
 }
@@ -228,6 +248,9 @@ impl DetectorConfig {
             self.latency_s,
             "in [0, 1e6) s",
         )?;
+        if let Some(d) = self.reference_distance_m {
+            positive("detector.reference_distance_m", d)?;
+        }
         Ok(())
     }
 }
@@ -287,6 +310,7 @@ impl CameraConfig {
         self.uav_filter.validate()?;
         self.ugv_filter.validate()?;
         self.projection.validate()?;
+        self.rendered.validate()?;
         require(
             self.projection.cutoff_hz < 0.5 * self.rate_hz,
             "projection.cutoff_hz",

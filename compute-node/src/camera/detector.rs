@@ -2,7 +2,8 @@
 //! detector would, the tag pose in the camera frame with noise, sometimes nothing (dropout),
 //! available only `latency` after the frame was taken.
 //!
-//! Noise model (camera frame): position `p̃_C = p_C + n`, `n ~ N(0, diag(σ_x², σ_y², σ_z²))`;
+//! Noise model (camera frame): position `p̃_C = p_C + n`, `n ~ N(0, diag(σ_x², σ_y², σ_z²))`,
+//! optionally scaled with distance (`reference_distance_m`: σ_x,y ∝ d, σ_z ∝ d²);
 //! orientation `R̃_CT = R_CT · exp([δ]×)`, `δ ~ N(0, σ_r² I)` (a small rotation in the tag
 //! frame). Draw order per detection (fixed, so a seed reproduces a run): one uniform for the
 //! dropout, then three position normals, then three rotation normals; a dropped tag draws only
@@ -51,6 +52,9 @@ pub enum DetectOutcome {
     OutOfView,
     /// The true pose had a NaN or infinity: nothing measured.
     NonFinite,
+    /// Rendered camera only: found, but untrustworthy (low decision margin, an ambiguous pose,
+    /// a repeated id); not measured.
+    Refused,
 }
 
 /// Noise, dropout and latency of the tag detector, with its own seeded generator.
@@ -60,6 +64,7 @@ pub struct TagDetector {
     position_std_m: Vector3<f64>,
     orientation_std_rad: f64,
     dropout_probability: f64,
+    reference_distance_m: Option<f64>,
     latency_ns: u64,
     rng: ChaCha8Rng,
     pending: VecDeque<Detection>,
@@ -77,6 +82,7 @@ impl TagDetector {
             position_std_m: Vector3::from(cfg.position_std_m),
             orientation_std_rad: cfg.orientation_std_rad,
             dropout_probability: cfg.dropout_probability,
+            reference_distance_m: cfg.reference_distance_m,
             latency_ns: (cfg.latency_s * 1e9).round() as u64,
             rng: ChaCha8Rng::seed_from_u64(seed),
             pending: VecDeque::new(),
@@ -149,7 +155,15 @@ impl TagDetector {
         let n = Vector3::new(self.normal(), self.normal(), self.normal());
         let d =
             Vector3::new(self.normal(), self.normal(), self.normal()) * self.orientation_std_rad;
-        let p = camera_from_tag.translation.vector + n.component_mul(&self.position_std_m);
+        let std = match self.reference_distance_m {
+            Some(d_ref) => {
+                let s = camera_from_tag.translation.vector.norm() / d_ref;
+                self.position_std_m
+                    .component_mul(&Vector3::new(s, s, s * s))
+            }
+            None => self.position_std_m,
+        };
+        let p = camera_from_tag.translation.vector + n.component_mul(&std);
         let q = camera_from_tag.rotation * UnitQuaternion::from_scaled_axis(d);
         Isometry3::from_parts(Translation3::from(p), q)
     }

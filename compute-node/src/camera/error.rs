@@ -16,6 +16,9 @@ pub enum CameraError {
     TimeWentBack { last_s: f64, t_s: f64 },
     #[error("innovation covariance is not positive definite")]
     NotPositiveDefinite,
+    /// The AprilTag detector could not be set up or was given a frame of the wrong size.
+    #[error("tag detector: {0}")]
+    Detector(String),
 }
 
 /// The entry check both filters run before touching their state: a finite time, measurement

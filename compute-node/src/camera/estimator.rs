@@ -20,7 +20,10 @@ use super::config::CameraConfig;
 use super::detector::{DetectOutcome, Detection, Subject, TagDetector};
 use super::error::CameraError;
 use super::frames::{isometry_from_planar, isometry_from_rpy, yaw_of};
+use super::imaging::CameraKind;
 use super::projection::Projection;
+use super::render::GrayImage;
+use super::rendered::{RenderedCamera, SceneTag};
 use super::uav_ekf::UavEkf;
 use super::ugv_ekf::UgvEkf;
 
@@ -92,8 +95,10 @@ pub struct CameraStats {
     pub frames: u64,
     /// Tags measured and queued.
     pub detections: u64,
-    /// Tags lost to dropout.
+    /// Tags lost to dropout (the model) or in view and not found (the rendered camera).
     pub dropped: u64,
+    /// Rendered camera: tags found but refused (ambiguous pose, low margin, repeated id).
+    pub refused: u64,
     /// Tags behind the camera.
     pub out_of_view: u64,
     /// Truth poses with NaN/infinity (skipped).
@@ -104,11 +109,42 @@ pub struct CameraStats {
     pub outputs: u64,
 }
 
+/// Where the tag poses come from: the noise model or rendered frames.
+enum Sensor {
+    Model(TagDetector),
+    Rendered(Box<RenderedCamera>),
+}
+
+impl std::fmt::Debug for Sensor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Sensor::Model(d) => f.debug_tuple("Model").field(d).finish(),
+            Sensor::Rendered(_) => f.write_str("Rendered"),
+        }
+    }
+}
+
+impl Sensor {
+    fn release(&mut self, t_ns: u64) -> Vec<Detection> {
+        match self {
+            Sensor::Model(d) => d.release(t_ns),
+            Sensor::Rendered(r) => r.release(t_ns),
+        }
+    }
+
+    fn pending(&self) -> usize {
+        match self {
+            Sensor::Model(d) => d.pending(),
+            Sensor::Rendered(r) => r.pending(),
+        }
+    }
+}
+
 /// Camera, detector and filters of one compute node.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct CameraEstimator {
     cfg: CameraConfig,
-    detector: TagDetector,
+    detector: Sensor,
     uav: UavEkf,
     projection: Projection,
     ugv_template: UgvEkf,
@@ -140,7 +176,14 @@ impl CameraEstimator {
         r_ugv[(2, 2)] =
             cfg.detector.orientation_std_rad.powi(2) + cfg.ugv_filter.min_yaw_std_rad.powi(2);
         Ok(Self {
-            detector: TagDetector::new(&cfg.detector, world_from_camera, seed)?,
+            detector: match cfg.kind {
+                CameraKind::Model => {
+                    Sensor::Model(TagDetector::new(&cfg.detector, world_from_camera, seed)?)
+                }
+                CameraKind::Rendered => {
+                    Sensor::Rendered(Box::new(RenderedCamera::new(&cfg, seed)?))
+                }
+            },
             uav: UavEkf::new(&cfg.uav_filter)?,
             projection: Projection::new(&cfg.projection, cfg.rate_hz)?,
             ugv_template: UgvEkf::new(&cfg.ugv_filter)?,
@@ -175,14 +218,30 @@ impl CameraEstimator {
         self.stats.frames += 1;
 
         let world_from_uav = isometry_from_rpy(uav.position_m, uav.rpy_rad);
-        let outcome = self.detector.detect(t_ns, Subject::Uav, &world_from_uav);
-        self.count(outcome);
-        for g in ugvs {
-            let pose = isometry_from_planar(g.x_m, g.y_m, g.yaw_rad);
-            let outcome = self
-                .detector
-                .detect(t_ns, Subject::Ugv(g.robot_id.to_owned()), &pose);
-            self.count(outcome);
+        match &mut self.detector {
+            Sensor::Model(det) => {
+                let mut outcomes = vec![det.detect(t_ns, Subject::Uav, &world_from_uav)];
+                for g in ugvs {
+                    let pose = isometry_from_planar(g.x_m, g.y_m, g.yaw_rad);
+                    outcomes.push(det.detect(t_ns, Subject::Ugv(g.robot_id.to_owned()), &pose));
+                }
+                outcomes.into_iter().for_each(|o| self.count(o));
+            }
+            Sensor::Rendered(cam) => {
+                let mut scene = vec![SceneTag {
+                    subject: Subject::Uav,
+                    world_from_tag: world_from_uav,
+                }];
+                for g in ugvs {
+                    let planar = isometry_from_planar(g.x_m, g.y_m, g.yaw_rad);
+                    scene.push(SceneTag {
+                        subject: Subject::Ugv(g.robot_id.to_owned()),
+                        world_from_tag: cam.robot_tag_pose(&planar),
+                    });
+                }
+                let outcomes = cam.frame(t_ns, &scene)?;
+                outcomes.into_iter().for_each(|o| self.count(o));
+            }
         }
 
         let mut out = Vec::new();
@@ -215,6 +274,7 @@ impl CameraEstimator {
             DetectOutcome::Dropped => &mut self.stats.dropped,
             DetectOutcome::OutOfView => &mut self.stats.out_of_view,
             DetectOutcome::NonFinite => &mut self.stats.nonfinite_inputs,
+            DetectOutcome::Refused => &mut self.stats.refused,
         };
         *c += 1;
     }
@@ -289,6 +349,22 @@ impl CameraEstimator {
     /// Detections waiting for their latency.
     pub fn pending(&self) -> usize {
         self.detector.pending()
+    }
+
+    /// The last rendered frame (the rendered camera only).
+    pub fn last_image(&self) -> Option<&GrayImage> {
+        match &self.detector {
+            Sensor::Model(_) => None,
+            Sensor::Rendered(cam) => Some(cam.image()),
+        }
+    }
+
+    /// The rendered camera, if this is one.
+    pub fn rendered(&self) -> Option<&RenderedCamera> {
+        match &self.detector {
+            Sensor::Model(_) => None,
+            Sensor::Rendered(cam) => Some(cam),
+        }
     }
 
     /// The target's filter (its time base is seconds since the first frame).

@@ -10,16 +10,25 @@
 //! 4. [`projection`]: the target as a unicycle, 3.2.10 with the hold 3.2.13, unwrapping, a
 //!    2nd-order [`butterworth`] low-pass on θ_t and a discrete derivative for ω_t.
 //!
+//! With `kind = "rendered"` step 1 is real: [`render`] draws the frame from the true poses and
+//! [`tag_detection`] runs AprilTag 3 on it ([`rendered`]); see docs/camera.md.
+//!
 //! [`CameraEstimator`] strings these together; each piece is usable and tested on its own.
 //! No I/O and no clock: frame times are arguments.
 
 pub mod butterworth;
+pub mod calibration;
 pub mod config;
 pub mod detector;
 pub mod error;
 pub mod estimator;
 pub mod frames;
+pub mod imaging;
 pub mod projection;
+pub mod render;
+pub mod rendered;
+pub mod tag_detection;
+pub mod tag_pattern;
 pub mod uav_ekf;
 pub mod ugv_ekf;
 
@@ -32,6 +41,10 @@ pub use error::CameraError;
 pub use estimator::{
     AgentEstimate, CameraEstimator, CameraOutput, CameraStats, UavEstimate, UavTruth, UgvTruth,
 };
+pub use imaging::{CameraKind, Intrinsics, RenderedConfig};
 pub use projection::{Projected, Projection};
+pub use render::{GrayImage, Renderer, TagInstance};
+pub use rendered::{RenderedCamera, SceneTag};
+pub use tag_detection::{FrameDetections, Refusal, TagObservation, TagPoseDetector};
 pub use uav_ekf::UavEkf;
 pub use ugv_ekf::UgvEkf;

@@ -25,10 +25,17 @@
 //!
 //! With no latency and a frame at every tick, `Δ = 0` and the estimate is the filter's.
 //! Nothing is published before the first estimate exists; after it, every tick.
+//!
+//! # Frames out
+//! With the rendered camera, one frame in `rendered.publish.every_frames` is also returned as a
+//! [`CameraImage`] (downscaled by `rendered.publish.downscale`), with the next message handled,
+//! for `camera/<cam>/image`.
 
 use std::collections::BTreeMap;
 
-use atoc_protocol::{CameraUav, CameraUgv, ClockTick, Id, Message, TruthUav, TruthUgv};
+use atoc_protocol::{
+    CameraImage, CameraUav, CameraUgv, ClockTick, Id, MONO8, Message, TruthUav, TruthUgv,
+};
 use nalgebra::Vector5;
 use serde::{Deserialize, Serialize};
 
@@ -53,6 +60,8 @@ pub struct CameraReport {
     pub ugv_estimates: u64,
     /// Ticks on which there was no estimate to publish yet.
     pub ticks_without_estimate: u64,
+    /// Rendered frames returned for publication.
+    pub images: u64,
 }
 
 struct Pending {
@@ -72,6 +81,7 @@ pub struct CameraFeed {
     uav: Option<UavEstimate>,
     ugvs: BTreeMap<Id, AgentEstimate>,
     report: CameraReport,
+    images: Vec<Message>,
 }
 
 fn dt_s(from_ns: u64, to_ns: u64) -> f64 {
@@ -93,6 +103,7 @@ impl CameraFeed {
             uav: None,
             ugvs: BTreeMap::new(),
             report: CameraReport::default(),
+            images: Vec::new(),
         })
     }
 
@@ -107,8 +118,15 @@ impl CameraFeed {
         &self.estimator
     }
 
-    /// Routes one bus message; returns the estimates to publish (non-empty only on ticks).
+    /// Routes one bus message; returns the estimates to publish (on ticks) and the frames
+    /// taken for publication since the last call.
     pub fn handle(&mut self, msg: &Message) -> Vec<Message> {
+        let mut out = self.route(msg);
+        out.append(&mut self.images);
+        out
+    }
+
+    fn route(&mut self, msg: &Message) -> Vec<Message> {
         match msg {
             Message::TruthUav(m) => {
                 self.on_truth_uav(m);
@@ -183,12 +201,38 @@ impl CameraFeed {
             })
             .collect();
         match self.estimator.observe(p.t_ns, &p.uav, &ugvs) {
-            Ok(out) => self.absorb(out),
+            Ok(out) => {
+                self.absorb(out);
+                self.take_image(p.t_ns);
+            }
             Err(e) => {
                 self.report.frame_errors += 1;
                 tracing::warn!(cam = %self.cam, error = %e, "frame refused");
             }
         }
+    }
+
+    /// Keeps one rendered frame in `every_frames` for publication.
+    fn take_image(&mut self, t_ns: u64) {
+        let Some(cam) = self.estimator.rendered() else {
+            return;
+        };
+        let publish = &cam.config().publish;
+        let frames = self.estimator.stats().frames;
+        if publish.every_frames == 0 || (frames - 1) % u64::from(publish.every_frames) != 0 {
+            return;
+        }
+        let small = cam.image().downscaled(publish.downscale);
+        self.report.images += 1;
+        self.images.push(Message::from(CameraImage {
+            stamp_ns: t_ns,
+            cam: self.cam.clone(),
+            width: small.width,
+            height: small.height,
+            encoding: MONO8.to_owned(),
+            step: small.width,
+            data: small.pixels,
+        }));
     }
 
     fn absorb(&mut self, out: Vec<CameraOutput>) {

@@ -73,6 +73,7 @@ fn key_of(bus: &Bus, msg: &Message) -> Option<String> {
     match msg {
         Message::CameraUav(m) => Some(keys.camera_uav(&m.cam)),
         Message::CameraUgv(m) => Some(keys.camera_ugv(&m.cam, &m.robot)),
+        Message::CameraImage(m) => Some(keys.camera_image(&m.cam)),
         Message::NodeLoad(m) => Some(keys.compute_load(&m.node)),
         _ => None,
     }

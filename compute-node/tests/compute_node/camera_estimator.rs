@@ -89,14 +89,16 @@ proptest! {
     }
 }
 
-/// The default camera, 10 m up looking down: a tag at (x, y, 0) with yaw ψ is at (x, −y, 10)
-/// in the optical frame (x right, y down, z forward), and its yaw comes back unchanged.
+/// The default camera, at (2, −3.5, 7.5) looking through (2, 1.5, 0): a tag 1 m along world x
+/// from that point is at (1, 0, √(5² + 7.5²)) in the optical frame (x right, y down, z
+/// forward), and its yaw comes back unchanged.
 #[test]
 fn default_camera_geometry() {
     let cam = CameraConfig::default().world_from_camera.isometry();
-    let tag = isometry_from_planar(1.5, -2.0, 2.5);
+    let tag = isometry_from_planar(3.0, 1.5, 2.5);
     let c = camera_from_tag(&cam, &tag);
-    assert!((c.translation.vector - Vector3::new(1.5, 2.0, 10.0)).norm() < 1e-12);
+    let range = (25.0f64 + 56.25).sqrt();
+    assert!((c.translation.vector - Vector3::new(1.0, 0.0, range)).norm() < 1e-12);
     assert!((yaw_of(&world_from_tag(&cam, &c).rotation) - 2.5).abs() < 1e-12);
 }
 

@@ -2,6 +2,7 @@
 mod camera_ekf;
 mod camera_estimator;
 mod camera_projection;
+mod camera_rendered;
 mod pool;
 mod service_camera;
 mod service_config;

@@ -56,14 +56,13 @@ pub fn read(path: &Path) -> Result<Recording, RecordingError> {
             }
             Record::Channel(c) => {
                 let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                let kind =
-                    schema
-                        .parse::<MessageKind>()
-                        .map_err(|_| RecordingError::UnknownSchema {
-                            path: p(),
-                            topic: c.topic.clone(),
-                            schema,
-                        })?;
+                let kind = crate::kinds::kind_of_schema(&schema).ok_or_else(|| {
+                    RecordingError::UnknownSchema {
+                        path: p(),
+                        topic: c.topic.clone(),
+                        schema,
+                    }
+                })?;
                 if c.message_encoding != MESSAGE_ENCODING {
                     return Err(bad(p(), &c.topic, 0, "message encoding is not json"));
                 }

@@ -158,7 +158,7 @@ impl RecordingWriter {
                     .expect("a JSON Schema serializes");
                 let id = self
                     .mcap
-                    .add_schema(kind.as_str(), SCHEMA_ENCODING, &data)
+                    .add_schema(kinds::schema_name(kind), SCHEMA_ENCODING, &data)
                     .map_err(|e| self.mcap_err(e))?;
                 self.schemas.insert(kind, id);
                 id

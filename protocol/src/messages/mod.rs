@@ -4,6 +4,7 @@
 mod camera;
 mod clock;
 mod decision;
+mod image;
 mod load;
 mod nmpc;
 mod truth;
@@ -12,6 +13,7 @@ mod ugv;
 pub use camera::{CameraUav, CameraUgv};
 pub use clock::{ClockMode, ClockTick};
 pub use decision::{Decision, DecisionCounters, DecisionOutcome, HorizonPrediction, Placement};
+pub use image::{CameraImage, MAX_IMAGE_SIDE_PX, MONO8};
 pub use load::NodeLoad;
 pub use nmpc::{SolveExit, SolveOutcome, SolveReply, SolveRequest, SolveStatus, TARGET_LEN};
 pub use truth::{TruthUav, TruthUgv, UGV_STATE_LEN};

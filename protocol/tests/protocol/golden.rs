@@ -141,6 +141,16 @@ pub fn samples() -> Vec<Message> {
             period_ns: 40_000_000,
         }
         .into(),
+        CameraImage {
+            stamp_ns: 13,
+            cam: id("c0"),
+            width: 2,
+            height: 1,
+            encoding: "mono8".into(),
+            step: 2,
+            data: vec![7, 200],
+        }
+        .into(),
     ]
 }
 
@@ -228,6 +238,11 @@ const GOLDEN: &[(MessageKind, &str, &str)] = &[
         MessageKind::ClockTick,
         "020a80e892260280b48913",
         r#"{"version":2,"message":{"ClockTick":{"stamp_ns":80000000,"step":2,"period_ns":40000000}}}"#,
+    ),
+    (
+        MessageKind::CameraImage,
+        "020b0d0263300201056d6f6e6f38020207c8",
+        r#"{"version":2,"message":{"CameraImage":{"stamp_ns":13,"cam":"c0","width":2,"height":1,"encoding":"mono8","step":2,"data":[7,200]}}}"#,
     ),
 ];
 

@@ -17,6 +17,7 @@ fn key_kind() -> impl Strategy<Value = KeyKind> {
         id().prop_map(|robot| KeyKind::WheelCmd { robot }),
         (id(), id()).prop_map(|(cam, robot)| KeyKind::CameraUgv { cam, robot }),
         id().prop_map(|cam| KeyKind::CameraUav { cam }),
+        id().prop_map(|cam| KeyKind::CameraImage { cam }),
         id().prop_map(|node| KeyKind::NmpcSolve { node }),
         id().prop_map(|node| KeyKind::ComputeLoad { node }),
         id().prop_map(|robot| KeyKind::Decision { robot }),
@@ -34,6 +35,7 @@ fn built(keys: &Keys, kind: &KeyKind) -> String {
         KeyKind::WheelCmd { robot } => keys.wheel_cmd(robot),
         KeyKind::CameraUgv { cam, robot } => keys.camera_ugv(cam, robot),
         KeyKind::CameraUav { cam } => keys.camera_uav(cam),
+        KeyKind::CameraImage { cam } => keys.camera_image(cam),
         KeyKind::NmpcSolve { node } => keys.nmpc_solve(node),
         KeyKind::ComputeLoad { node } => keys.compute_load(node),
         KeyKind::Decision { robot } => keys.decision(robot),
@@ -68,6 +70,7 @@ fn selectors(keys: &Keys, kind: &KeyKind) -> (Vec<String>, Vec<String>) {
             keys.camera_ugv_of(robot),
         ],
         KeyKind::CameraUav { .. } => vec![keys.camera_all(), keys.camera_uav_all()],
+        KeyKind::CameraImage { .. } => vec![keys.camera_all()],
         KeyKind::NmpcSolve { .. } => vec![keys.nmpc_solve_all()],
         KeyKind::ComputeLoad { .. } => vec![keys.compute_load_all()],
         KeyKind::Decision { .. } => vec![keys.decision_all()],
@@ -136,6 +139,7 @@ proptest! {
             match kind {
                 KeyKind::TruthUav | KeyKind::Clock | KeyKind::Encoders { .. }
                 | KeyKind::WheelCmd { .. } | KeyKind::CameraUav { .. }
+                | KeyKind::CameraImage { .. }
                 | KeyKind::ComputeLoad { .. } | KeyKind::Decision { .. } =>
                     key.replacen("atoc/w/", &format!("atoc/{ch}w/"), 1),
                 _ => format!("{key}{ch}"),
@@ -170,6 +174,13 @@ fn key_kinds_name_their_messages() {
         None
     );
     assert_eq!(KeyKind::Clock.message_kind(), Some(MessageKind::ClockTick));
+    assert_eq!(
+        KeyKind::CameraImage {
+            cam: Id::new("c").unwrap()
+        }
+        .message_kind(),
+        Some(MessageKind::CameraImage)
+    );
 }
 
 #[test]

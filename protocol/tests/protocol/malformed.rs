@@ -28,6 +28,7 @@ fn decode_as_kind(
         MessageKind::NodeLoad => go::<NodeLoad>(bytes, format),
         MessageKind::Decision => go::<Decision>(bytes, format),
         MessageKind::ClockTick => go::<ClockTick>(bytes, format),
+        MessageKind::CameraImage => go::<CameraImage>(bytes, format),
     }
 }
 
@@ -284,7 +285,9 @@ fn poisoned(bad: f64) -> Vec<(Message, MessageKind, &'static str, Option<usize>)
                 x.predictions[0].cost = bad;
                 ("predictions.cost", Some(0))
             }
-            (Message::NodeLoad(_) | Message::ClockTick(_), _) => continue, // no floats
+            (Message::NodeLoad(_) | Message::ClockTick(_) | Message::CameraImage(_), _) => {
+                continue; // no floats
+            }
         };
         push(m, field, index);
     }

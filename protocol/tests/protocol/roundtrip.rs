@@ -66,6 +66,8 @@ proptest! {
     fn decision_roundtrips(m in decision()) { check(m)?; }
     #[test]
     fn clock_tick_roundtrips(m in clock_tick()) { check(m)?; }
+    #[test]
+    fn camera_image_roundtrips(m in camera_image()) { check(m)?; }
 
     /// `stamp_ns()` reports the message's own stamp field.
     #[test]

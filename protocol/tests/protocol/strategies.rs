@@ -294,6 +294,27 @@ pub fn clock_tick() -> impl Strategy<Value = ClockTick> {
 }
 
 /// Any message.
+/// A valid frame: up to 8 × 8 mono8 pixels.
+pub fn camera_image() -> impl Strategy<Value = CameraImage> {
+    (any::<u64>(), id(), 1u32..8, 1u32..8)
+        .prop_flat_map(|(stamp_ns, cam, width, height)| {
+            let n = (width * height) as usize;
+            (
+                Just((stamp_ns, cam, width, height)),
+                prop::collection::vec(any::<u8>(), n),
+            )
+        })
+        .prop_map(|((stamp_ns, cam, width, height), data)| CameraImage {
+            stamp_ns,
+            cam,
+            width,
+            height,
+            encoding: MONO8.to_owned(),
+            step: width,
+            data,
+        })
+}
+
 pub fn message() -> impl Strategy<Value = Message> {
     prop_oneof![
         truth_uav().prop_map(Message::from),
@@ -307,6 +328,7 @@ pub fn message() -> impl Strategy<Value = Message> {
         node_load().prop_map(Message::from),
         decision().prop_map(Message::from),
         clock_tick().prop_map(Message::from),
+        camera_image().prop_map(Message::from),
     ]
 }
 

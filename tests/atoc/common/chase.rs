@@ -26,6 +26,8 @@ pub struct ChaseOpts {
     pub certs: Option<PathBuf>,
     /// Where each service's stderr goes (`<dir>/<name>.log`); inherited when `None`.
     pub log_dir: Option<std::path::PathBuf>,
+    /// Extra arguments of the compute node (e.g. `--camera-kind rendered`).
+    pub node_args: Vec<String>,
 }
 
 impl Default for ChaseOpts {
@@ -39,6 +41,7 @@ impl Default for ChaseOpts {
             router_args: Vec::new(),
             certs: None,
             log_dir: None,
+            node_args: Vec::new(),
         }
     }
 }
@@ -98,6 +101,7 @@ impl LiveChase {
         let mut node = client.to_vec();
         node.extend(["--node", "node0"]);
         node.extend(strs(&node_tls));
+        node.extend(opts.node_args.iter().map(String::as_str));
         // The node writes its report to a file (else to its log).
         let node_report = opts
             .log_dir

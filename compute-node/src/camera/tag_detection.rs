@@ -1,0 +1,194 @@
+//! Real tag detection: AprilTag 3 (the `apriltag` crate, whose `apriltag-sys` compiles the
+//! library's C source shipped inside the crate) on a grey frame, then the library's pose
+//! estimation (orthogonal iteration, both solutions of the planar ambiguity) with the tag size
+//! and the intrinsics.
+//!
+//! AprilTag's tag frame has x right, y down (along the pattern's rows) and z into the tag; the
+//! scene's tag frame ([`super::render::TagInstance`]) has y up and z out of the face, so
+//! `R_CT = R_CA · diag(1, −1, −1)`.
+
+use apriltag::{Detector, Family, Image, TagParams};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use super::error::CameraError;
+use super::imaging::{AprilTagConfig, Intrinsics};
+use super::render::GrayImage;
+
+/// One accepted tag: its id and pose in the camera frame (the scene's tag convention).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TagObservation {
+    pub tag_id: u32,
+    pub camera_from_tag: Isometry3<f64>,
+    /// Corners in the image, px (AprilTag's order).
+    pub corners_px: [[f64; 2]; 4],
+    pub decision_margin: f32,
+    pub hamming: u32,
+    /// Object-space error of the chosen pose and of the other solution (∞ if none).
+    pub pose_error: f64,
+    pub other_pose_error: f64,
+}
+
+/// Why a detection was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refusal {
+    /// `decision_margin` below the configured minimum.
+    LowMargin,
+    /// The pose estimation gave no solution or a non-finite one.
+    PoseFailed,
+    /// The two solutions of the planar ambiguity fit about as well.
+    Ambiguous,
+    /// The same id more than once in a frame: none of them is trusted.
+    Duplicate,
+}
+
+/// What one frame gave.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameDetections {
+    pub accepted: Vec<TagObservation>,
+    pub refused: Vec<(u32, Refusal)>,
+}
+
+/// The AprilTag detector of one camera, with its image buffer.
+pub struct TagPoseDetector {
+    detector: Detector,
+    image: Image,
+    params: TagParams,
+    cfg: AprilTagConfig,
+}
+
+// SAFETY: the C detector keeps no thread-local state and is used through `&mut self` only (its
+// worker pool is created and joined inside each `detect`); the image is owned.
+unsafe impl Send for TagPoseDetector {}
+
+/// Flips the scene's tag frame to AprilTag's (and back: it is its own inverse).
+fn flip() -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0))
+}
+
+impl TagPoseDetector {
+    pub fn new(
+        cfg: &AprilTagConfig,
+        intr: &Intrinsics,
+        tag_size_m: f64,
+    ) -> Result<Self, CameraError> {
+        cfg.validate()?;
+        intr.validate()?;
+        let mut detector = Detector::builder()
+            .add_family_bits(Family::tag_36h11(), cfg.max_hamming as usize)
+            .build()
+            .map_err(|e| CameraError::Detector(e.to_string()))?;
+        detector.set_decimation(cfg.decimate);
+        detector.set_sigma(cfg.sigma_px);
+        detector.set_thread_number(cfg.threads);
+        detector.set_refine_edges(true);
+        let (w, h) = (intr.width_px as usize, intr.height_px as usize);
+        let image =
+            Image::zeros_with_stride(w, h, w).map_err(|e| CameraError::Detector(e.to_string()))?;
+        Ok(Self {
+            detector,
+            image,
+            params: TagParams {
+                tagsize: tag_size_m,
+                fx: intr.fx_px,
+                fy: intr.fy_px,
+                cx: intr.cx_px,
+                cy: intr.cy_px,
+            },
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// Detects the tags of `frame` (of the configured size) and estimates their poses.
+    pub fn detect(&mut self, frame: &GrayImage) -> Result<FrameDetections, CameraError> {
+        let (w, h) = (self.image.width(), self.image.height());
+        if frame.width as usize != w || frame.height as usize != h || frame.pixels.len() != w * h {
+            return Err(CameraError::Detector(format!(
+                "frame {}×{} does not match the detector's {w}×{h}",
+                frame.width, frame.height
+            )));
+        }
+        let stride = self.image.stride();
+        let buf = self.image.as_slice_mut();
+        for (y, row) in frame.pixels.chunks_exact(w).enumerate() {
+            buf[y * stride..y * stride + w].copy_from_slice(row);
+        }
+        let detections = self.detector.detect(&self.image);
+        let mut out = FrameDetections::default();
+        for d in &detections {
+            let id = d.id() as u32;
+            if d.decision_margin() < self.cfg.min_decision_margin {
+                out.refused.push((id, Refusal::LowMargin));
+                continue;
+            }
+            let mut poses: Vec<(f64, Isometry3<f64>)> = d
+                .estimate_tag_pose_orthogonal_iteration(
+                    &self.params,
+                    self.cfg.pose_iterations as usize,
+                )
+                .into_iter()
+                .filter_map(|p| {
+                    let r = p.pose.rotation().data().to_vec();
+                    let t = p.pose.translation().data().to_vec();
+                    to_isometry(&r, &t)
+                        .filter(|_| p.error.is_finite())
+                        .map(|iso| (p.error, iso))
+                })
+                .collect();
+            poses.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let Some((err, pose)) = poses.first().cloned() else {
+                out.refused.push((id, Refusal::PoseFailed));
+                continue;
+            };
+            let other = poses.get(1).map_or(f64::INFINITY, |p| p.0);
+            if other < self.cfg.ambiguity_ratio * err {
+                out.refused.push((id, Refusal::Ambiguous));
+                continue;
+            }
+            out.accepted.push(TagObservation {
+                tag_id: id,
+                camera_from_tag: pose,
+                corners_px: d.corners(),
+                decision_margin: d.decision_margin(),
+                hamming: d.hamming() as u32,
+                pose_error: err,
+                other_pose_error: other,
+            });
+        }
+        // A repeated id: a false detection or two tags with one id; trust neither.
+        let mut ids: Vec<u32> = out.accepted.iter().map(|o| o.tag_id).collect();
+        ids.sort_unstable();
+        let dup: Vec<u32> = ids
+            .windows(2)
+            .filter(|p| p[0] == p[1])
+            .map(|p| p[0])
+            .collect();
+        if !dup.is_empty() {
+            out.accepted.retain(|o| {
+                let d = dup.contains(&o.tag_id);
+                if d {
+                    out.refused.push((o.tag_id, Refusal::Duplicate));
+                }
+                !d
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// AprilTag's row-major R and t (tag frame A in the camera) as `camera_from_tag` in the scene's
+/// tag convention; `None` if not finite or not a rotation.
+fn to_isometry(r: &[f64], t: &[f64]) -> Option<Isometry3<f64>> {
+    if r.len() != 9 || t.len() != 3 || !r.iter().chain(t).all(|v| v.is_finite()) {
+        return None;
+    }
+    let r_ca = Matrix3::from_row_slice(r);
+    let r_ct = r_ca * flip();
+    if (r_ct.determinant() - 1.0).abs() > 1e-3 {
+        return None;
+    }
+    let rot = Rotation3::from_matrix(&r_ct);
+    Some(Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    ))
+}
