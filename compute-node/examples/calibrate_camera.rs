@@ -23,9 +23,10 @@ fn poses(cfg: &CameraConfig) -> Vec<Isometry3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut v = Vec::new();
     let h = cfg.rendered.tags.robot_tag_height_m;
-    for i in 0..=16 {
-        for j in 0..=12 {
-            let (x, y) = (-4.0 + 0.5 * i as f64, -3.0 + 0.5 * j as f64);
+    // The thesis scenario's region, x ∈ [0, 4.7], y ∈ [0, 3.1] m, with a 1 m margin.
+    for i in 0..=14 {
+        for j in 0..=10 {
+            let (x, y) = (-1.0 + 0.5 * i as f64, -1.0 + 0.5 * j as f64);
             v.push(isometry_from_rpy(
                 [x, y, h],
                 [0.0, 0.0, rng.random_range(-3.14..3.14)],

@@ -117,6 +117,13 @@ pub fn measure(
         let normal = truth.rotation * nalgebra::Vector3::z();
         let angle = (-t.normalize()).dot(&normal).clamp(-1.0, 1.0).acos();
         let tag_id = (k % 500) as u32;
+        // Out of view: not a miss of the detector (the model counts those apart).
+        if r.intrinsics.project(&t).is_none_or(|[u, v]| {
+            !(0.0..f64::from(r.intrinsics.width_px)).contains(&u)
+                || !(0.0..f64::from(r.intrinsics.height_px)).contains(&v)
+        }) {
+            continue;
+        }
         for _ in 0..frames {
             let t0 = clock();
             let frame = renderer

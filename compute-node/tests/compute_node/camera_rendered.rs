@@ -260,3 +260,31 @@ fn the_rendered_estimator_tracks_a_moving_pair() {
     assert!(est.last_image().is_some());
     let _ = PLATE_SCALE;
 }
+
+#[test]
+fn the_shipped_calibration_parses_and_belongs_to_the_default_camera() {
+    use atoc_compute_node::camera::calibration::{CalibrationFile, SHIPPED};
+    let f = CalibrationFile::from_toml_str(SHIPPED).unwrap();
+    assert!(
+        f.matches(&rendered()),
+        "made with another camera: {:?}",
+        f.geometry
+    );
+    let mut moved = rendered();
+    moved.world_from_camera.position_m[2] += 0.5;
+    assert!(!f.matches(&moved));
+    let d = &f.detector;
+    assert!(d.reference_distance_m.is_some());
+    assert!((0.0..1.0).contains(&d.dropout_probability));
+    // The fit is a weighted mean of the binned errors: each σ lies within the bins' range.
+    let lateral_max = f.bin.iter().map(|b| b.lateral_rms_m).fold(0.0, f64::max);
+    assert!(
+        d.position_std_m[0] > 0.0 && d.position_std_m[0] <= 2.0 * lateral_max,
+        "{d:?}"
+    );
+    assert!(f.bin.iter().map(|b| b.frames).sum::<u64>() > 100);
+    // The fitted table runs the model.
+    let mut model = CameraConfig::default();
+    model.detector = d.clone();
+    CameraEstimator::new(model, 1).unwrap();
+}
