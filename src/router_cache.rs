@@ -485,27 +485,7 @@ mod tests {
     #[test]
     fn the_families_cover_every_cached_key_and_no_other() {
         let k = keys();
-        let id = |s: &str| Id::new(s).unwrap();
-        let kinds = [
-            KeyKind::TruthUav,
-            KeyKind::TruthUgv { robot: id("r") },
-            KeyKind::Encoders { robot: id("r") },
-            KeyKind::WheelCmd { robot: id("r") },
-            KeyKind::CameraUgv {
-                cam: id("c"),
-                robot: id("r"),
-            },
-            KeyKind::CameraUav { cam: id("c") },
-            KeyKind::CameraImage { cam: id("c") },
-            KeyKind::NmpcSolve { node: id("n") },
-            KeyKind::ComputeLoad { node: id("n") },
-            KeyKind::Decision { robot: id("r") },
-            KeyKind::Clock,
-            KeyKind::Alive {
-                role: atoc_protocol::Role::Agent,
-                id: id("r"),
-            },
-        ];
+        let kinds = KeyKind::examples();
         for kind in &kinds {
             let key = OwnedKeyExpr::new(k.key(kind)).unwrap();
             let covering = FAMILIES

@@ -149,6 +149,16 @@ pub const TABLE: &[Row] = &[
         readers: &[(Party::Agent, false)],
     },
     Row {
+        name: "camera frame",
+        key: |k, s| {
+            s.camera
+                .map_or_else(|| k.camera_image_all(), |c| k.camera_image(c))
+        },
+        writer: Party::ComputeNode,
+        write: Op::Put,
+        readers: &[],
+    },
+    Row {
         name: "solve",
         key: |k, s| {
             s.node
@@ -359,24 +369,6 @@ mod tests {
             .any(|g| g.op == op && expr_matches(&g.key_expr, key))
     }
 
-    /// One concrete key per key kind. The match is exhaustive: a new kind of key does not
-    /// compile until it has an example here, and then the tests below ask the table for it.
-    fn example(kind: &KeyKind) -> KeyKind {
-        match kind {
-            KeyKind::TruthUav
-            | KeyKind::TruthUgv { .. }
-            | KeyKind::Encoders { .. }
-            | KeyKind::WheelCmd { .. }
-            | KeyKind::CameraUgv { .. }
-            | KeyKind::CameraUav { .. }
-            | KeyKind::NmpcSolve { .. }
-            | KeyKind::ComputeLoad { .. }
-            | KeyKind::Decision { .. }
-            | KeyKind::Clock
-            | KeyKind::Alive { .. } => kind.clone(),
-        }
-    }
-
     fn roster() -> (Keys, Vec<Principal>) {
         let keys = Keys::new("w").unwrap();
         let ps = vec![
@@ -396,33 +388,10 @@ mod tests {
         (keys, ps)
     }
 
-    fn all_kinds() -> Vec<KeyKind> {
-        let (r, c, n) = (id("r0"), id("c0"), id("n0"));
-        vec![
-            KeyKind::TruthUav,
-            KeyKind::TruthUgv { robot: r.clone() },
-            KeyKind::Encoders { robot: r.clone() },
-            KeyKind::WheelCmd { robot: r.clone() },
-            KeyKind::CameraUgv {
-                cam: c.clone(),
-                robot: r.clone(),
-            },
-            KeyKind::CameraUav { cam: c },
-            KeyKind::NmpcSolve { node: n.clone() },
-            KeyKind::ComputeLoad { node: n.clone() },
-            KeyKind::Decision { robot: r },
-            KeyKind::Clock,
-            KeyKind::Alive {
-                role: Role::ComputeNode,
-                id: n,
-            },
-        ]
-    }
-
     #[test]
     fn every_key_has_exactly_one_writer_and_the_observer_writes_nothing() {
         let (keys, ps) = roster();
-        for kind in all_kinds().iter().map(example) {
+        for kind in KeyKind::examples() {
             let key = keys.key(&kind);
             assert_eq!(parse_key(&key).unwrap().kind, kind);
             let writers: Vec<_> = ps
@@ -487,7 +456,7 @@ mod tests {
         }
         // What each writer puts, some reader may subscribe to (no orphan keys) except decisions,
         // which only observers read.
-        for kind in all_kinds() {
+        for kind in KeyKind::examples() {
             let key = keys.key(&kind);
             let readers = ps[..5]
                 .iter()
@@ -497,8 +466,11 @@ mod tests {
                         .any(|&op| may(p, &keys, op, &key))
                 })
                 .count();
-            let decision = matches!(kind, KeyKind::Decision { .. } | KeyKind::TruthUav)
-                || matches!(kind, KeyKind::Alive { .. });
+            // Decisions and frames are for observers; UAV truth for world-sim's own scoring.
+            let decision = matches!(
+                kind,
+                KeyKind::Decision { .. } | KeyKind::TruthUav | KeyKind::CameraImage { .. }
+            ) || matches!(kind, KeyKind::Alive { .. });
             assert!(readers > 0 || decision, "{key} has no reader");
         }
     }

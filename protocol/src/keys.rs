@@ -111,6 +111,55 @@ impl KeyKind {
         })
     }
 
+    /// How many kinds of key there are: [`Self::ordinal`] is below it.
+    pub const COUNT: usize = 12;
+
+    /// The kind's place in the declaration order. The match is exhaustive, so a new kind does
+    /// not compile until it has a number; [`Self::examples`] is tested to hit every number.
+    pub fn ordinal(&self) -> usize {
+        match self {
+            KeyKind::TruthUav => 0,
+            KeyKind::TruthUgv { .. } => 1,
+            KeyKind::Encoders { .. } => 2,
+            KeyKind::WheelCmd { .. } => 3,
+            KeyKind::CameraUgv { .. } => 4,
+            KeyKind::CameraUav { .. } => 5,
+            KeyKind::CameraImage { .. } => 6,
+            KeyKind::NmpcSolve { .. } => 7,
+            KeyKind::ComputeLoad { .. } => 8,
+            KeyKind::Decision { .. } => 9,
+            KeyKind::Clock => 10,
+            KeyKind::Alive { .. } => 11,
+        }
+    }
+
+    /// One key of every kind, in [`Self::ordinal`] order (robot `r0`, camera `c0`, node `n0`):
+    /// for tests that must cover every key (access control, the router's cache).
+    pub fn examples() -> Vec<KeyKind> {
+        let id = |s: &str| Id::new(s).expect("a valid id");
+        let (r, c, n) = (id("r0"), id("c0"), id("n0"));
+        vec![
+            KeyKind::TruthUav,
+            KeyKind::TruthUgv { robot: r.clone() },
+            KeyKind::Encoders { robot: r.clone() },
+            KeyKind::WheelCmd { robot: r.clone() },
+            KeyKind::CameraUgv {
+                cam: c.clone(),
+                robot: r.clone(),
+            },
+            KeyKind::CameraUav { cam: c.clone() },
+            KeyKind::CameraImage { cam: c },
+            KeyKind::NmpcSolve { node: n.clone() },
+            KeyKind::ComputeLoad { node: n.clone() },
+            KeyKind::Decision { robot: r },
+            KeyKind::Clock,
+            KeyKind::Alive {
+                role: Role::ComputeNode,
+                id: n,
+            },
+        ]
+    }
+
     /// The key's chunks after `atoc/<world>/`.
     fn suffix(&self) -> String {
         match self {
@@ -244,6 +293,10 @@ impl Keys {
     /// `atoc/<w>/camera/<cam>/uav`: [`crate::CameraUav`].
     pub fn camera_uav(&self, cam: &Id) -> String {
         self.sel(&format!("camera/{cam}/uav"))
+    }
+    /// `atoc/<w>/camera/*/image`: every camera's frames.
+    pub fn camera_image_all(&self) -> String {
+        self.sel("camera/*/image")
     }
     /// `atoc/<w>/camera/<cam>/image`: [`crate::CameraImage`] (decimated frames).
     pub fn camera_image(&self, cam: &Id) -> String {

@@ -323,6 +323,7 @@ pub struct RenderedConfig {
     pub sensor: SensorConfig,
     pub apriltag: AprilTagConfig,
     pub publish: PublishConfig,
+    pub tracking: super::tracking::TrackingConfig,
 }
 
 impl RenderedConfig {
@@ -331,6 +332,7 @@ impl RenderedConfig {
         self.tags.validate()?;
         self.sensor.validate()?;
         self.apriltag.validate()?;
+        self.tracking.validate()?;
         self.publish.validate()
     }
 }

@@ -29,6 +29,7 @@ pub mod render;
 pub mod rendered;
 pub mod tag_detection;
 pub mod tag_pattern;
+pub mod tracking;
 pub mod uav_ekf;
 pub mod ugv_ekf;
 
@@ -43,8 +44,9 @@ pub use estimator::{
 };
 pub use imaging::{CameraKind, Intrinsics, RenderedConfig};
 pub use projection::{Projected, Projection};
-pub use render::{GrayImage, Renderer, TagInstance};
+pub use render::{GrayImage, Rect, Renderer, TagInstance};
 pub use rendered::{RenderedCamera, SceneTag};
 pub use tag_detection::{FrameDetections, Refusal, TagObservation, TagPoseDetector};
+pub use tracking::{TagTracker, TrackingConfig};
 pub use uav_ekf::UavEkf;
 pub use ugv_ekf::UgvEkf;

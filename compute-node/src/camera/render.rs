@@ -53,6 +53,53 @@ impl GrayImage {
     }
 }
 
+/// A pixel rectangle `[x0, x1) × [y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    pub x0: usize,
+    pub y0: usize,
+    pub x1: usize,
+    pub y1: usize,
+}
+
+impl Rect {
+    pub fn is_empty(&self) -> bool {
+        self.x0 >= self.x1 || self.y0 >= self.y1
+    }
+
+    pub fn area(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            (self.x1 - self.x0) * (self.y1 - self.y0)
+        }
+    }
+
+    /// The smallest rectangle holding both.
+    pub fn union(&self, o: &Rect) -> Rect {
+        Rect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+
+    pub fn overlaps(&self, o: &Rect) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+
+    /// Grown by `m` px on every side, clipped to a `w × h` image.
+    pub fn grown(&self, m: usize, w: usize, h: usize) -> Rect {
+        Rect {
+            x0: self.x0.saturating_sub(m),
+            y0: self.y0.saturating_sub(m),
+            x1: (self.x1 + m).min(w),
+            y1: (self.y1 + m).min(h),
+        }
+    }
+}
+
 /// One tag in the scene. Tag frame: origin at the tag's centre, z out of the printed face,
 /// x along the pattern's columns, y along its rows upwards (row 0 of the pattern is at +y).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +124,8 @@ pub struct Renderer {
     patterns: Vec<Option<TagPattern>>,
     floor: Vec<f32>,
     radiance: Vec<f32>,
+    /// Where tags were drawn into `radiance` (restored to the floor before the next frame).
+    dirty: Vec<Rect>,
     scratch: Vec<f32>,
     kernel: Vec<f32>,
     rng: ChaCha8Rng,
@@ -103,6 +152,7 @@ impl Renderer {
             patterns: (0..TAG36H11_CODES).map(|_| None).collect(),
             floor: vec![0.0; n],
             radiance: vec![0.0; n],
+            dirty: Vec::new(),
             scratch: vec![0.0; n],
             kernel: gaussian_kernel(sensor.blur_sigma_px),
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -113,6 +163,7 @@ impl Renderer {
             },
         };
         r.draw_floor(world_from_camera);
+        r.radiance.copy_from_slice(&r.floor);
         Ok(r)
     }
 
@@ -128,7 +179,26 @@ impl Renderer {
     /// Renders a frame of `tags` (tags behind the camera, seen from the back or with an id
     /// outside tag36h11 are not drawn) and returns it.
     pub fn render(&mut self, tags: &[TagInstance]) -> &GrayImage {
-        self.radiance.copy_from_slice(&self.floor);
+        let full = self.full_rect();
+        self.render_in(tags, &[full]);
+        &self.image
+    }
+
+    /// The whole image as a [`Rect`].
+    pub fn full_rect(&self) -> Rect {
+        Rect {
+            x0: 0,
+            y0: 0,
+            x1: self.intr.width_px as usize,
+            y1: self.intr.height_px as usize,
+        }
+    }
+
+    /// Renders only the pixels of `regions` (a tracker's search windows): inside them the image
+    /// is what [`Self::render`] would give (the same scene, blur and noise statistics); outside
+    /// them it keeps older frames' pixels. The blur is linear and local, so a region needs the
+    /// scene only within the kernel's radius around it.
+    pub fn render_in(&mut self, tags: &[TagInstance], regions: &[Rect]) {
         // Far to near, so a nearer tag hides a farther one.
         let mut order: Vec<(f64, TagInstance)> = tags
             .iter()
@@ -139,10 +209,21 @@ impl Renderer {
             .collect();
         order.sort_by(|a, b| b.0.total_cmp(&a.0));
         for (_, t) in order {
-            self.draw_tag(&t);
+            if let Some(r) = self.draw_tag(&t) {
+                self.dirty.push(r);
+            }
         }
-        self.finish();
-        &self.image
+        for r in regions {
+            self.finish(r);
+        }
+        let w = self.intr.width_px as usize;
+        for r in std::mem::take(&mut self.dirty) {
+            for y in r.y0..r.y1 {
+                let row = y * w;
+                self.radiance[row + r.x0..row + r.x1]
+                    .copy_from_slice(&self.floor[row + r.x0..row + r.x1]);
+            }
+        }
     }
 
     fn draw_floor(&mut self, world_from_camera: &Isometry3<f64>) {
@@ -178,13 +259,13 @@ impl Renderer {
     }
 
     /// Draws the plate and the tag by inverse homography, `s × s` samples per pixel.
-    fn draw_tag(&mut self, t: &TagInstance) {
+    fn draw_tag(&mut self, t: &TagInstance) -> Option<Rect> {
         let cam_from_tag = self.camera_from_world * t.world_from_tag;
         let rot = cam_from_tag.rotation.to_rotation_matrix().into_inner();
         let p = cam_from_tag.translation.vector;
         // Seen from the back (the camera behind the face's plane): invisible.
         if p.dot(&rot.column(2)) >= 0.0 {
-            return;
+            return None;
         }
         let half_plate = 0.5 * PLATE_SCALE * self.tag_size_m;
         let mut corners = [[0.0; 2]; 4];
@@ -195,7 +276,7 @@ impl Renderer {
             let pc = cam_from_tag * nalgebra::Point3::new(sx * half_plate, sy * half_plate, 0.0);
             match self.intr.project(&pc.coords) {
                 Some(uv) => corners[k] = uv,
-                None => return, // partly behind the camera
+                None => return None, // partly behind the camera
             }
         }
         let (w, h) = (self.intr.width_px as i64, self.intr.height_px as i64);
@@ -222,7 +303,7 @@ impl Renderer {
         let (i0, i1) = (min_u.max(0), max_u.min(w - 1));
         let (j0, j1) = (min_v.max(0), max_v.min(h - 1));
         if i0 > i1 || j0 > j1 {
-            return;
+            return None;
         }
         // Image of the tag plane: [u v 1]ᵀ ∝ K [r1 r2 t] [x y 1]ᵀ.
         let k = Matrix3::new(
@@ -241,11 +322,11 @@ impl Renderer {
         m.set_column(1, &rot.column(1));
         m.set_column(2, &p);
         let Some(inv) = (k * m).try_inverse() else {
-            return; // seen edge-on
+            return None; // seen edge-on
         };
         let size = self.tag_size_m;
         let Some(pattern) = self.pattern(t.tag_id).cloned() else {
-            return;
+            return None;
         };
         let s = self.sensor.supersampling as usize;
         let step = 1.0 / s as f64;
@@ -277,25 +358,50 @@ impl Renderer {
                 self.radiance[idx] = sum / (s * s) as f32;
             }
         }
+        Some(Rect {
+            x0: i0 as usize,
+            y0: j0 as usize,
+            x1: i1 as usize + 1,
+            y1: j1 as usize + 1,
+        })
     }
 
-    /// Exposure, blur, noise, quantisation.
-    fn finish(&mut self) {
+    /// Exposure, blur, noise, quantisation of the pixels of `r`.
+    fn finish(&mut self, r: &Rect) {
         let (w, h) = (self.intr.width_px as usize, self.intr.height_px as usize);
-        let gain = self.sensor.exposure as f32;
-        if self.kernel.len() > 1 {
-            blur_rows(&self.radiance, &mut self.scratch, w, h, &self.kernel);
-            blur_cols(&self.scratch, &mut self.radiance, w, h, &self.kernel);
+        let r = r.grown(0, w, h);
+        if r.is_empty() {
+            return;
         }
+        let gain = self.sensor.exposure as f32;
+        let k = &self.kernel;
+        let kr = k.len() / 2;
+        // Rows the vertical pass reads: the region's, and kr more above and below.
+        let (ry0, ry1) = (r.y0.saturating_sub(kr), (r.y1 + kr).min(h));
+        blur_rows(
+            &self.radiance,
+            &mut self.scratch,
+            w,
+            (ry0, ry1),
+            (r.x0, r.x1),
+            k,
+        );
         let noise = self.sensor.noise_std as f32;
-        for (out, r) in self.image.pixels.iter_mut().zip(&self.radiance) {
-            let n: f32 = if noise > 0.0 {
-                let z: f32 = StandardNormal.sample(&mut self.rng);
-                noise * z
-            } else {
-                0.0
-            };
-            *out = (r * gain + n).round().clamp(0.0, 255.0) as u8;
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let mut acc = 0.0f32;
+                for (t, kv) in k.iter().enumerate() {
+                    let yy = (y + t).saturating_sub(kr).min(h - 1);
+                    acc += kv * self.scratch[yy * w + x];
+                }
+                let n: f32 = if noise > 0.0 {
+                    let z: f32 = StandardNormal.sample(&mut self.rng);
+                    noise * z
+                } else {
+                    0.0
+                };
+                self.image.pixels[y * w + x] = (acc * gain + n).round().clamp(0.0, 255.0) as u8;
+            }
         }
     }
 }
@@ -332,35 +438,25 @@ fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     k.iter().map(|v| (v / sum) as f32).collect()
 }
 
-/// Horizontal pass, edges clamped.
-fn blur_rows(src: &[f32], dst: &mut [f32], w: usize, h: usize, k: &[f32]) {
+/// Horizontal pass over rows `[y0, y1)` and columns `[x0, x1)`, edges clamped.
+fn blur_rows(
+    src: &[f32],
+    dst: &mut [f32],
+    w: usize,
+    (y0, y1): (usize, usize),
+    (x0, x1): (usize, usize),
+    k: &[f32],
+) {
     let r = k.len() / 2;
-    for y in 0..h {
+    for y in y0..y1 {
         let row = &src[y * w..(y + 1) * w];
-        let out = &mut dst[y * w..(y + 1) * w];
-        for x in 0..w {
+        for x in x0..x1 {
             let mut acc = 0.0;
             for (t, kv) in k.iter().enumerate() {
                 let xx = (x + t).saturating_sub(r).min(w - 1);
                 acc += kv * row[xx];
             }
-            out[x] = acc;
-        }
-    }
-}
-
-/// Vertical pass, edges clamped (row by row, for the cache).
-fn blur_cols(src: &[f32], dst: &mut [f32], w: usize, h: usize, k: &[f32]) {
-    let r = k.len() / 2;
-    for y in 0..h {
-        let out = &mut dst[y * w..(y + 1) * w];
-        out.fill(0.0);
-        for (t, kv) in k.iter().enumerate() {
-            let yy = (y + t).saturating_sub(r).min(h - 1);
-            let row = &src[yy * w..(yy + 1) * w];
-            for (o, s) in out.iter_mut().zip(row) {
-                *o += kv * s;
-            }
+            dst[y * w + x] = acc;
         }
     }
 }

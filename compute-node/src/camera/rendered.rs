@@ -19,6 +19,7 @@ use super::frames::{camera_from_tag, world_from_tag};
 use super::imaging::RenderedConfig;
 use super::render::{GrayImage, Renderer, TagInstance};
 use super::tag_detection::{FrameDetections, TagPoseDetector};
+use super::tracking::TagTracker;
 
 /// The renderer, the detector and the latency queue of one camera.
 pub struct RenderedCamera {
@@ -29,6 +30,12 @@ pub struct RenderedCamera {
     latency_ns: u64,
     pending: VecDeque<Detection>,
     last: FrameDetections,
+    tracker: TagTracker,
+    frames: u64,
+    /// The last frame was rendered whole and is one to publish.
+    publish_last: bool,
+    /// Pixels rendered and searched, over all frames (the tracker's saving).
+    searched_px: u64,
 }
 
 /// A vehicle in a frame: who it is and where its tag is.
@@ -57,6 +64,10 @@ impl RenderedCamera {
             latency_ns: (cfg.detector.latency_s * 1e9).round() as u64,
             pending: VecDeque::new(),
             last: FrameDetections::default(),
+            tracker: TagTracker::new(r.tracking.clone()),
+            frames: 0,
+            publish_last: false,
+            searched_px: 0,
         })
     }
 
@@ -94,8 +105,21 @@ impl RenderedCamera {
                 })
             })
             .collect();
-        self.renderer.render(&tags);
-        let found = self.detector.detect(self.renderer.image())?;
+        let every = u64::from(self.cfg.publish.every_frames);
+        let publish = every > 0 && self.frames.is_multiple_of(every);
+        self.frames += 1;
+        let full = self.renderer.full_rect();
+        let windows = match self.tracker.plan(full.x1, full.y1) {
+            Some(w) if !publish => w,
+            _ => vec![full],
+        };
+        let windowed = windows != [full];
+        self.renderer.render_in(&tags, &windows);
+        self.publish_last = publish;
+        self.searched_px += windows.iter().map(|r| r.area() as u64).sum::<u64>();
+        let found = self.detector.detect_in(self.renderer.image(), &windows)?;
+        let ids: Vec<u32> = tags.iter().map(|t| t.tag_id).collect();
+        self.tracker.update(windowed, &found, &ids);
         let mut outcomes = Vec::with_capacity(scene.len());
         let by_id: BTreeMap<u32, &super::tag_detection::TagObservation> =
             found.accepted.iter().map(|o| (o.tag_id, o)).collect();
@@ -153,9 +177,22 @@ impl RenderedCamera {
         self.pending.len()
     }
 
-    /// The last frame.
+    /// The last frame. With the tracker on, only its search windows are new unless it was
+    /// rendered whole ([`Self::published_frame`]).
     pub fn image(&self) -> &GrayImage {
         self.renderer.image()
+    }
+
+    /// The last frame if it is one of the `publish.every_frames` (always rendered whole).
+    pub fn published_frame(&self) -> Option<&GrayImage> {
+        self.publish_last.then(|| self.renderer.image())
+    }
+
+    /// Frames taken, and the mean share of their pixels rendered and searched.
+    pub fn searched_share(&self) -> (u64, f64) {
+        let full = self.renderer.full_rect().area() as f64;
+        let mean = self.searched_px as f64 / (self.frames.max(1) as f64 * full);
+        (self.frames, mean)
     }
 
     /// What the detector made of the last frame (ids unknown to the scene included).

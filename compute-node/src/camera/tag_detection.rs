@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use super::error::CameraError;
 use super::imaging::{AprilTagConfig, Intrinsics};
-use super::render::GrayImage;
+use super::render::{GrayImage, Rect};
 
 /// One accepted tag: its id and pose in the camera frame (the scene's tag convention).
 #[derive(Debug, Clone, PartialEq)]
@@ -100,6 +100,24 @@ impl TagPoseDetector {
 
     /// Detects the tags of `frame` (of the configured size) and estimates their poses.
     pub fn detect(&mut self, frame: &GrayImage) -> Result<FrameDetections, CameraError> {
+        let full = Rect {
+            x0: 0,
+            y0: 0,
+            x1: frame.width as usize,
+            y1: frame.height as usize,
+        };
+        self.detect_in(frame, &[full])
+    }
+
+    /// Detects the tags inside the windows of `frame` (a tracker's search regions; the whole
+    /// frame is one window). Each window is searched on its own, with the principal point
+    /// moved by the window's corner so that poses stay in the camera frame; corners are in
+    /// frame pixels. An id found in two windows counts as repeated.
+    pub fn detect_in(
+        &mut self,
+        frame: &GrayImage,
+        windows: &[Rect],
+    ) -> Result<FrameDetections, CameraError> {
         let (w, h) = (self.image.width(), self.image.height());
         if frame.width as usize != w || frame.height as usize != h || frame.pixels.len() != w * h {
             return Err(CameraError::Detector(format!(
@@ -107,24 +125,72 @@ impl TagPoseDetector {
                 frame.width, frame.height
             )));
         }
-        let stride = self.image.stride();
-        let buf = self.image.as_slice_mut();
-        for (y, row) in frame.pixels.chunks_exact(w).enumerate() {
-            buf[y * stride..y * stride + w].copy_from_slice(row);
-        }
-        let detections = self.detector.detect(&self.image);
         let mut out = FrameDetections::default();
-        for d in &detections {
+        for r in windows {
+            let r = r.grown(0, w, h);
+            if r.is_empty() {
+                continue;
+            }
+            let (rw, rh) = (r.x1 - r.x0, r.y1 - r.y0);
+            let whole = rw == w && rh == h;
+            let mut crop;
+            let image = if whole {
+                &mut self.image
+            } else {
+                crop = Image::zeros_with_stride(rw, rh, rw)
+                    .map_err(|e| CameraError::Detector(e.to_string()))?;
+                &mut crop
+            };
+            let stride = image.stride();
+            let buf = image.as_slice_mut();
+            for y in 0..rh {
+                let src = (r.y0 + y) * w + r.x0;
+                buf[y * stride..y * stride + rw].copy_from_slice(&frame.pixels[src..src + rw]);
+            }
+            let params = TagParams {
+                cx: self.params.cx - r.x0 as f64,
+                cy: self.params.cy - r.y0 as f64,
+                ..self.params.clone()
+            };
+            let detections = self.detector.detect(image);
+            self.accept(&detections, &params, [r.x0 as f64, r.y0 as f64], &mut out);
+        }
+        // A repeated id: a false detection or two tags with one id; trust neither.
+        let mut ids: Vec<u32> = out.accepted.iter().map(|o| o.tag_id).collect();
+        ids.sort_unstable();
+        let dup: Vec<u32> = ids
+            .windows(2)
+            .filter(|p| p[0] == p[1])
+            .map(|p| p[0])
+            .collect();
+        if !dup.is_empty() {
+            out.accepted.retain(|o| {
+                let d = dup.contains(&o.tag_id);
+                if d {
+                    out.refused.push((o.tag_id, Refusal::Duplicate));
+                }
+                !d
+            });
+        }
+        Ok(out)
+    }
+
+    /// The checks and the pose of each detection of one window at `offset` px.
+    fn accept(
+        &self,
+        detections: &[apriltag::Detection],
+        params: &TagParams,
+        offset: [f64; 2],
+        out: &mut FrameDetections,
+    ) {
+        for d in detections {
             let id = d.id() as u32;
             if d.decision_margin() < self.cfg.min_decision_margin {
                 out.refused.push((id, Refusal::LowMargin));
                 continue;
             }
             let mut poses: Vec<(f64, Isometry3<f64>)> = d
-                .estimate_tag_pose_orthogonal_iteration(
-                    &self.params,
-                    self.cfg.pose_iterations as usize,
-                )
+                .estimate_tag_pose_orthogonal_iteration(params, self.cfg.pose_iterations as usize)
                 .into_iter()
                 .filter_map(|p| {
                     let r = p.pose.rotation().data().to_vec();
@@ -147,31 +213,13 @@ impl TagPoseDetector {
             out.accepted.push(TagObservation {
                 tag_id: id,
                 camera_from_tag: pose,
-                corners_px: d.corners(),
+                corners_px: d.corners().map(|[u, v]| [u + offset[0], v + offset[1]]),
                 decision_margin: d.decision_margin(),
                 hamming: d.hamming() as u32,
                 pose_error: err,
                 other_pose_error: other,
             });
         }
-        // A repeated id: a false detection or two tags with one id; trust neither.
-        let mut ids: Vec<u32> = out.accepted.iter().map(|o| o.tag_id).collect();
-        ids.sort_unstable();
-        let dup: Vec<u32> = ids
-            .windows(2)
-            .filter(|p| p[0] == p[1])
-            .map(|p| p[0])
-            .collect();
-        if !dup.is_empty() {
-            out.accepted.retain(|o| {
-                let d = dup.contains(&o.tag_id);
-                if d {
-                    out.refused.push((o.tag_id, Refusal::Duplicate));
-                }
-                !d
-            });
-        }
-        Ok(out)
     }
 }
 

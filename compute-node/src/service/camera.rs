@@ -33,6 +33,7 @@
 
 use std::collections::BTreeMap;
 
+use atoc_control::stats::Samples;
 use atoc_protocol::{
     CameraImage, CameraUav, CameraUgv, ClockTick, Id, MONO8, Message, TruthUav, TruthUgv,
 };
@@ -62,6 +63,23 @@ pub struct CameraReport {
     pub ticks_without_estimate: u64,
     /// Rendered frames returned for publication.
     pub images: u64,
+    /// Wall time to take one frame (render, detect, filter; for the model, draw and filter).
+    #[serde(default)]
+    pub frame_time: Option<FrameTimes>,
+    /// Rendered camera: the mean share of each frame's pixels rendered and searched (1 without
+    /// the tracker's windows).
+    #[serde(default)]
+    pub searched_share: Option<f64>,
+}
+
+/// Wall time per frame \[ms\].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrameTimes {
+    pub count: u64,
+    pub mean_ms: f64,
+    pub p50_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
 }
 
 struct Pending {
@@ -82,6 +100,7 @@ pub struct CameraFeed {
     ugvs: BTreeMap<Id, AgentEstimate>,
     report: CameraReport,
     images: Vec<Message>,
+    frame_times: Samples,
 }
 
 fn dt_s(from_ns: u64, to_ns: u64) -> f64 {
@@ -104,12 +123,25 @@ impl CameraFeed {
             ugvs: BTreeMap::new(),
             report: CameraReport::default(),
             images: Vec::new(),
+            frame_times: Samples::default(),
         })
     }
 
     pub fn report(&self) -> CameraReport {
+        let frame_time =
+            self.frame_times
+                .summary(1e3)
+                .map(|(count, mean_ms, p50_ms, p99_ms, max_ms)| FrameTimes {
+                    count,
+                    mean_ms,
+                    p50_ms,
+                    p99_ms,
+                    max_ms,
+                });
         CameraReport {
             estimator: self.estimator.stats(),
+            frame_time,
+            searched_share: self.estimator.rendered().map(|r| r.searched_share().1),
             ..self.report
         }
     }
@@ -200,7 +232,10 @@ impl CameraFeed {
                 yaw_rad: pose[2],
             })
             .collect();
-        match self.estimator.observe(p.t_ns, &p.uav, &ugvs) {
+        let started = std::time::Instant::now();
+        let observed = self.estimator.observe(p.t_ns, &p.uav, &ugvs);
+        self.frame_times.push(started.elapsed().as_secs_f64());
+        match observed {
             Ok(out) => {
                 self.absorb(out);
                 self.take_image(p.t_ns);
@@ -217,12 +252,10 @@ impl CameraFeed {
         let Some(cam) = self.estimator.rendered() else {
             return;
         };
-        let publish = &cam.config().publish;
-        let frames = self.estimator.stats().frames;
-        if publish.every_frames == 0 || (frames - 1) % u64::from(publish.every_frames) != 0 {
+        let Some(frame) = cam.published_frame() else {
             return;
-        }
-        let small = cam.image().downscaled(publish.downscale);
+        };
+        let small = frame.downscaled(cam.config().publish.downscale);
         self.report.images += 1;
         self.images.push(Message::from(CameraImage {
             stamp_ns: t_ns,

@@ -3,6 +3,7 @@ mod camera_ekf;
 mod camera_estimator;
 mod camera_projection;
 mod camera_rendered;
+mod camera_tracking;
 mod pool;
 mod service_camera;
 mod service_config;

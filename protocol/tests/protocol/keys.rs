@@ -54,6 +54,7 @@ fn selectors(keys: &Keys, kind: &KeyKind) -> (Vec<String>, Vec<String>) {
         keys.camera_all(),
         keys.camera_ugv_all(),
         keys.camera_uav_all(),
+        keys.camera_image_all(),
         keys.nmpc_solve_all(),
         keys.compute_load_all(),
         keys.decision_all(),
@@ -70,7 +71,7 @@ fn selectors(keys: &Keys, kind: &KeyKind) -> (Vec<String>, Vec<String>) {
             keys.camera_ugv_of(robot),
         ],
         KeyKind::CameraUav { .. } => vec![keys.camera_all(), keys.camera_uav_all()],
-        KeyKind::CameraImage { .. } => vec![keys.camera_all()],
+        KeyKind::CameraImage { .. } => vec![keys.camera_all(), keys.camera_image_all()],
         KeyKind::NmpcSolve { .. } => vec![keys.nmpc_solve_all()],
         KeyKind::ComputeLoad { .. } => vec![keys.compute_load_all()],
         KeyKind::Decision { .. } => vec![keys.decision_all()],
@@ -207,4 +208,15 @@ fn keys_new_validates_the_world() {
         Err(KeyError::ForbiddenChar { ch: '/', .. })
     ));
     assert_eq!(Keys::new("w").unwrap().prefix(), "atoc/w");
+}
+
+#[test]
+fn the_examples_hold_one_key_of_every_kind_and_each_parses_back() {
+    let ex = KeyKind::examples();
+    let ordinals: Vec<usize> = ex.iter().map(KeyKind::ordinal).collect();
+    assert_eq!(ordinals, (0..KeyKind::COUNT).collect::<Vec<_>>());
+    let keys = Keys::new("w").unwrap();
+    for kind in ex {
+        assert_eq!(parse_key(&keys.key(&kind)).unwrap().kind, kind);
+    }
 }
