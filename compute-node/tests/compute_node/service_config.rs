@@ -49,6 +49,29 @@ fn the_shipped_deploy_config_parses() {
     let text = include_str!("../../../deploy/config/compute-node.toml");
     let c = ComputeNodeConfig::from_toml_str(text).unwrap();
     c.validate().unwrap();
+    // It says its values are the defaults unless noted: the camera's are.
+    let d = atoc_compute_node::camera::CameraConfig::default();
+    assert_eq!(
+        (&c.camera.world_from_camera, &c.camera.detector, c.camera.kind),
+        (&d.world_from_camera, &d.detector, d.kind)
+    );
+}
+
+#[test]
+fn the_system_files_camera_model_is_the_shipped_calibration_of_the_rendered_camera() {
+    use atoc_compute_node::camera::calibration::{CalibrationFile, SHIPPED};
+    let (system, _): (ComputeNodeConfig, _) =
+        atoc_bus::system::load_service(None, "compute_node", atoc_bus::system::COMPUTE_NODE)
+            .unwrap();
+    let cal = CalibrationFile::from_toml_str(SHIPPED).unwrap();
+    assert!(cal.matches(&system.camera), "calibrated for another camera");
+    assert_eq!(
+        system.camera.detector,
+        atoc_compute_node::camera::DetectorConfig {
+            latency_s: system.camera.detector.latency_s,
+            ..cal.detector
+        }
+    );
 }
 
 #[test]
