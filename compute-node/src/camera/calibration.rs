@@ -109,7 +109,8 @@ pub fn measure(
     let r = &cfg.rendered;
     let w_c = cfg.world_from_camera.isometry();
     let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, seed)?;
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?;
+    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?
+        .with_up(w_c.rotation.inverse() * nalgebra::Vector3::z());
     let (mut samples, mut render_s, mut detect_s) = (Vec::new(), Vec::new(), Vec::new());
     for (k, pose) in poses.iter().enumerate() {
         let truth = camera_from_tag(&w_c, pose);

@@ -224,6 +224,15 @@ pub struct AprilTagConfig {
     /// object-space error below this multiple of the best one's. Default 1.5: the two
     /// solutions explain the corners about as well, the flip between them is a guess.
     pub ambiguity_ratio: f64,
+    /// With the world's up known (the rendered camera: every tag lies about flat, a robot's
+    /// exactly, the quadrotor's within its tilt), the planar ambiguity is settled by it: of
+    /// the solutions whose object-space error is within this multiple of the best one's, the
+    /// one whose normal is nearest up is taken. Default 10: at 8 m a 25 cm tag's flipped
+    /// solution often fits better than the true one (the noise decides).
+    pub up_prior_ratio: f64,
+    /// ... and refused as ambiguous if even that normal is farther from up than this, rad.
+    /// Default 0.35 (20°: the quadrotor tilts by less).
+    pub up_prior_max_tilt_rad: f64,
 }
 
 impl Default for AprilTagConfig {
@@ -236,6 +245,8 @@ impl Default for AprilTagConfig {
             min_decision_margin: 30.0,
             pose_iterations: 50,
             ambiguity_ratio: 1.5,
+            up_prior_ratio: 10.0,
+            up_prior_max_tilt_rad: 0.35,
         }
     }
 }
@@ -271,13 +282,15 @@ impl AprilTagConfig {
                 "in 1..=1000",
             ));
         }
-        if !(self.ambiguity_ratio.is_finite() && self.ambiguity_ratio >= 1.0) {
-            return Err(invalid(
-                "apriltag.ambiguity_ratio",
-                self.ambiguity_ratio,
-                "at least 1",
-            ));
+        for (field, v) in [
+            ("apriltag.ambiguity_ratio", self.ambiguity_ratio),
+            ("apriltag.up_prior_ratio", self.up_prior_ratio),
+        ] {
+            if !(v.is_finite() && v >= 1.0) {
+                return Err(invalid(field, v, "at least 1"));
+            }
         }
+        positive("apriltag.up_prior_max_tilt_rad", self.up_prior_max_tilt_rad)?;
         Ok(())
     }
 }

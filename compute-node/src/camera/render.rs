@@ -127,6 +127,8 @@ pub struct Renderer {
     /// Where tags were drawn into `radiance` (restored to the floor before the next frame).
     dirty: Vec<Rect>,
     scratch: Vec<f32>,
+    /// One row of the vertical pass.
+    row: Vec<f32>,
     kernel: Vec<f32>,
     rng: ChaCha8Rng,
     image: GrayImage,
@@ -154,6 +156,7 @@ impl Renderer {
             radiance: vec![0.0; n],
             dirty: Vec::new(),
             scratch: vec![0.0; n],
+            row: vec![0.0; intr.width_px as usize],
             kernel: gaussian_kernel(sensor.blur_sigma_px),
             rng: ChaCha8Rng::seed_from_u64(seed),
             image: GrayImage {
@@ -387,20 +390,26 @@ impl Renderer {
             k,
         );
         let noise = self.sensor.noise_std as f32;
+        let acc = &mut self.row[..r.x1 - r.x0];
         for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                let mut acc = 0.0f32;
-                for (t, kv) in k.iter().enumerate() {
-                    let yy = (y + t).saturating_sub(kr).min(h - 1);
-                    acc += kv * self.scratch[yy * w + x];
+            // Vertical pass a row at a time (taps in order: the sum is the whole render's).
+            acc.fill(0.0);
+            for (t, kv) in k.iter().enumerate() {
+                let yy = (y + t).saturating_sub(kr).min(h - 1);
+                let src = &self.scratch[yy * w + r.x0..yy * w + r.x1];
+                for (a, s) in acc.iter_mut().zip(src) {
+                    *a += kv * s;
                 }
+            }
+            let out = &mut self.image.pixels[y * w + r.x0..y * w + r.x1];
+            for (o, a) in out.iter_mut().zip(acc.iter()) {
                 let n: f32 = if noise > 0.0 {
                     let z: f32 = StandardNormal.sample(&mut self.rng);
                     noise * z
                 } else {
                     0.0
                 };
-                self.image.pixels[y * w + x] = (acc * gain + n).round().clamp(0.0, 255.0) as u8;
+                *o = (a * gain + n).round().clamp(0.0, 255.0) as u8;
             }
         }
     }

@@ -58,7 +58,8 @@ impl RenderedCamera {
                 r.tags.size_m,
                 seed,
             )?,
-            detector: TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?,
+            detector: TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?
+                .with_up(world_from_camera.rotation.inverse() * nalgebra::Vector3::z()),
             cfg: r.clone(),
             world_from_camera,
             latency_ns: (cfg.detector.latency_s * 1e9).round() as u64,

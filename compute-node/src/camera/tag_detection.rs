@@ -54,6 +54,8 @@ pub struct TagPoseDetector {
     image: Image,
     params: TagParams,
     cfg: AprilTagConfig,
+    /// The world's up in the camera frame, if known ([`Self::with_up`]).
+    up_c: Option<Vector3<f64>>,
 }
 
 // SAFETY: the C detector keeps no thread-local state and is used through `&mut self` only (its
@@ -95,7 +97,15 @@ impl TagPoseDetector {
                 cy: intr.cy_px,
             },
             cfg: cfg.clone(),
+            up_c: None,
         })
+    }
+
+    /// Settles the planar ambiguity by the world's up, `up_c` in the camera frame (see
+    /// [`AprilTagConfig::up_prior_ratio`]); without it an ambiguous pose is refused.
+    pub fn with_up(mut self, up_c: Vector3<f64>) -> Self {
+        self.up_c = up_c.try_normalize(1e-12);
+        self
     }
 
     /// Detects the tags of `frame` (of the configured size) and estimates their poses.
@@ -206,10 +216,29 @@ impl TagPoseDetector {
                 continue;
             };
             let other = poses.get(1).map_or(f64::INFINITY, |p| p.0);
-            if other < self.cfg.ambiguity_ratio * err {
-                out.refused.push((id, Refusal::Ambiguous));
-                continue;
-            }
+            let (err, pose) = match self.up_c {
+                Some(up) => {
+                    let tilt = |p: &Isometry3<f64>| {
+                        (p.rotation * Vector3::z()).dot(&up).clamp(-1.0, 1.0).acos()
+                    };
+                    let best = poses
+                        .iter()
+                        .filter(|p| p.0 <= self.cfg.up_prior_ratio * err)
+                        .min_by(|a, b| tilt(&a.1).total_cmp(&tilt(&b.1)))
+                        .cloned()
+                        .unwrap_or((err, pose));
+                    if tilt(&best.1) > self.cfg.up_prior_max_tilt_rad && other.is_finite() {
+                        out.refused.push((id, Refusal::Ambiguous));
+                        continue;
+                    }
+                    best
+                }
+                None if other < self.cfg.ambiguity_ratio * err => {
+                    out.refused.push((id, Refusal::Ambiguous));
+                    continue;
+                }
+                None => (err, pose),
+            };
             out.accepted.push(TagObservation {
                 tag_id: id,
                 camera_from_tag: pose,
