@@ -288,3 +288,49 @@ fn the_shipped_calibration_parses_and_belongs_to_the_default_camera() {
     model.detector = d.clone();
     CameraEstimator::new(model, 1).unwrap();
 }
+
+#[test]
+fn with_the_worlds_up_the_chosen_solution_of_a_near_flat_tag_is_the_true_one() {
+    // Near the camera's foot a tag is seen 10–20° off its normal, where the two solutions of
+    // the planar ambiguity are closest; the prior takes the one nearest up, and it must be
+    // the one within the tilt bound of the truth.
+    let cfg = rendered();
+    let r = &cfg.rendered;
+    let w_c = cfg.world_from_camera.isometry();
+    let up_c = w_c.rotation.inverse() * Vector3::z();
+    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 11).unwrap();
+    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)
+        .unwrap()
+        .with_up(up_c);
+    let mut measured = 0;
+    // Flat (robot) and tilted (quadrotor, up to 0.15 rad) tags over the near half of the view.
+    for k in 0..24 {
+        let (x, y) = (1.0 + 0.1 * (k % 6) as f64, -1.2 + 0.2 * (k / 6) as f64);
+        let (z, tilt_in) = if k % 2 == 0 {
+            (0.1, [0.0, 0.0])
+        } else {
+            (1.2, [0.15 * ((k % 3) as f64 - 1.0), 0.1])
+        };
+        let pose = isometry_from_rpy([x, y, z], [tilt_in[0], tilt_in[1], 0.5 * k as f64]);
+        let truth = camera_from_tag(&w_c, &pose);
+        let frame = renderer
+            .render(&[TagInstance {
+                tag_id: 3,
+                world_from_tag: pose,
+            }])
+            .clone();
+        let found = det.detect(&frame).unwrap();
+        let Some(o) = found.accepted.first() else {
+            continue;
+        };
+        measured += 1;
+        let z = truth.translation.vector.z;
+        let depth_bound = z * 2.0 * E_PX / shortest_side_px(&cfg, &truth);
+        let tilt_bound = (2.0 * depth_bound / r.tags.size_m).atan();
+        let rel = truth.rotation.inverse() * o.camera_from_tag.rotation;
+        let a = rel.scaled_axis();
+        let tilt = a.x.hypot(a.y);
+        assert!(tilt <= tilt_bound, "frame {k}: tilt {tilt} > {tilt_bound}");
+    }
+    assert!(measured >= 22, "{measured} of 24 measured");
+}

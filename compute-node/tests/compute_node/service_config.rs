@@ -52,7 +52,11 @@ fn the_shipped_deploy_config_parses() {
     // It says its values are the defaults unless noted: the camera's are.
     let d = atoc_compute_node::camera::CameraConfig::default();
     assert_eq!(
-        (&c.camera.world_from_camera, &c.camera.detector, c.camera.kind),
+        (
+            &c.camera.world_from_camera,
+            &c.camera.detector,
+            c.camera.kind
+        ),
         (&d.world_from_camera, &d.detector, d.kind)
     );
 }
