@@ -38,8 +38,11 @@ fn the_chase_with_the_rendered_camera_tracks_within_3_cm() {
         .as_f64()
         .unwrap_or_else(|| panic!("no score: {report}"));
     eprintln!(
-        "camera live: rendered camera, thesis 60 s, position RMS {:.2} cm",
-        rms * 100.0
+        "camera live: rendered camera, thesis 60 s, position RMS {:.2} cm, heading RMS {:.3} rad",
+        rms * 100.0,
+        report["scores"]["ugv0"]["heading_error_rms_rad"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     assert!(rms <= 0.03, "position RMS {rms} m");
     let node = chase.stop("compute-node", Duration::from_secs(10));
@@ -89,12 +92,11 @@ fn the_chase_with_the_rendered_camera_tracks_within_3_cm() {
     let mut chase = LiveChase::services("cammodel", &model_opts);
     chase.start_world(&model_opts);
     let report = chase.report(Duration::from_secs(300));
+    let score = |k: &str| report["scores"]["ugv0"][k].as_f64().unwrap_or(f64::NAN);
     eprintln!(
-        "camera live: model camera, thesis 60 s, position RMS {:.2} cm",
-        report["scores"]["ugv0"]["position_error_rms_m"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
-            * 100.0
+        "camera live: model camera, thesis 60 s, position RMS {:.2} cm, heading RMS {:.3} rad",
+        score("position_error_rms_m") * 100.0,
+        score("heading_error_rms_rad")
     );
     let _ = std::fs::remove_dir_all(dir);
 }
