@@ -61,6 +61,10 @@ pub struct CameraReport {
     pub ugv_estimates: u64,
     /// Ticks on which there was no estimate to publish yet.
     pub ticks_without_estimate: u64,
+    /// Robot estimates not published: the robot's last measurement older than the detector
+    /// latency plus `projection.max_gap_s` (its tag hidden, or lost).
+    #[serde(default)]
+    pub ugv_withheld: u64,
     /// Rendered frames returned for publication.
     pub images: u64,
     /// Wall time to take one frame (render, detect, filter; for the model, draw and filter).
@@ -296,6 +300,12 @@ impl CameraFeed {
             self.report.uav_estimates += 1;
         }
         for (robot, a) in &self.ugvs {
+            // A robot's estimate carries no validity flag: past the hold time it is not
+            // published (its agent stops on a stale camera rather than drive on a guess).
+            if tk.saturating_sub(a.stamp_ns) > self.hold_after_ns {
+                self.report.ugv_withheld += 1;
+                continue;
+            }
             out.push(Message::from(self.agent_at(robot, a, tk)));
             self.report.ugv_estimates += 1;
         }

@@ -235,3 +235,25 @@ fn with_tracking_off_every_frame_is_searched_whole() {
     let (frames, share) = cam.searched_share();
     assert_eq!((frames, share), (3, 1.0));
 }
+
+#[test]
+fn the_same_seed_gives_the_same_measurements() {
+    let run = || {
+        let mut cam = RenderedCamera::new(&rendered(), 8).unwrap();
+        let mut out = Vec::new();
+        for k in 0..120u64 {
+            let t = k as f64 / 30.0;
+            let s = scene(&cam, 0.5 + 1.2 * t, 0.5 + 0.5 * t);
+            cam.frame(k * 33_333_333, &s).unwrap();
+            for d in cam.release(k * 33_333_333) {
+                out.push((k, d.world_from_tag));
+            }
+        }
+        out
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x, y, "frame {}", x.0);
+    }
+}

@@ -228,7 +228,7 @@ fn with_latency_nothing_before_the_first_measurement_then_extrapolated() {
 }
 
 #[test]
-fn a_stale_target_is_flagged_invalid_but_still_published() {
+fn a_stale_target_is_flagged_invalid_and_stale_robots_are_withheld() {
     let mut feed = CameraFeed::new(noiseless(), Id::new("cam0").unwrap(), 0).unwrap();
     for i in 0..100 {
         for m in world_step(i) {
@@ -248,6 +248,23 @@ fn a_stale_target_is_flagged_invalid_but_still_published() {
     assert_eq!(uav.stamp_ns, 2_000_000_000);
     assert!(!uav.valid);
     assert!(uav.x_m.is_finite());
+    // The robots' estimates have no validity flag: past the hold time they are withheld.
+    assert_eq!(out.len(), 1, "only the target: {out:?}");
+    assert_eq!(feed.report().ugv_withheld, ROBOTS.len() as u64);
+    // Within the hold time they are published, extrapolated.
+    let recent = ClockTick {
+        stamp_ns: 1_300_000_000,
+        step: 32,
+        period_ns: TICK_NS,
+    };
+    let mut feed = CameraFeed::new(noiseless(), Id::new("cam0").unwrap(), 0).unwrap();
+    for i in 0..100 {
+        for m in world_step(i) {
+            feed.handle(&m);
+        }
+    }
+    assert_eq!(feed.on_tick(&recent).len(), 1 + ROBOTS.len());
+    assert_eq!(feed.report().ugv_withheld, 0);
 }
 
 async fn within<F: std::future::Future>(what: &'static str, f: F) -> F::Output {

@@ -28,6 +28,10 @@ pub struct ChaseOpts {
     pub log_dir: Option<std::path::PathBuf>,
     /// Extra arguments of the compute node (e.g. `--camera-kind rendered`).
     pub node_args: Vec<String>,
+    /// The agent's `--placement` (default `remote_with_fallback`).
+    pub placement: &'static str,
+    /// Extra arguments of the agent (e.g. `--config FILE`).
+    pub agent_args: Vec<String>,
 }
 
 impl Default for ChaseOpts {
@@ -42,6 +46,8 @@ impl Default for ChaseOpts {
             certs: None,
             log_dir: None,
             node_args: Vec::new(),
+            placement: "remote_with_fallback",
+            agent_args: Vec::new(),
         }
     }
 }
@@ -120,7 +126,8 @@ impl LiveChase {
         );
         let agent_tls = tls("agent.ugv0");
         let mut agent = client.to_vec();
-        agent.extend(["--robot", "ugv0", "--placement", "remote_with_fallback"]);
+        agent.extend(["--robot", "ugv0", "--placement", opts.placement]);
+        agent.extend(opts.agent_args.iter().map(String::as_str));
         agent.extend(["--clock", opts.clock]);
         agent.extend(strs(&agent_tls));
         procs.spawn_with("agent", &agent, Stdio::piped(), stderr("agent"));
