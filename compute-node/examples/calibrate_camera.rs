@@ -7,6 +7,7 @@
 //! ```
 //! `--check` measures and prints without writing.
 
+use std::f64::consts::PI;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -29,13 +30,13 @@ fn poses(cfg: &CameraConfig) -> Vec<Isometry3<f64>> {
             let (x, y) = (-1.0 + 0.5 * i as f64, -1.0 + 0.5 * j as f64);
             v.push(isometry_from_rpy(
                 [x, y, h],
-                [0.0, 0.0, rng.random_range(-3.14..3.14)],
+                [0.0, 0.0, rng.random_range(-PI..PI)],
             ));
             let z = rng.random_range(0.5..2.0);
             let tilt = [rng.random_range(-0.15..0.15), rng.random_range(-0.15..0.15)];
             v.push(isometry_from_rpy(
                 [x, y, z],
-                [tilt[0], tilt[1], rng.random_range(-3.14..3.14)],
+                [tilt[0], tilt[1], rng.random_range(-PI..PI)],
             ));
         }
     }

@@ -92,13 +92,10 @@ fn the_chase_with_the_rendered_camera_tracks_within_3_cm() {
     let node = chase.stop("compute-node", Duration::from_secs(10));
     let cam = &node["camera"];
     eprintln!(
-        "camera live: frame time {}, searched share {}, estimator {}, report {cam}",
-        cam["frame_time"], cam["searched_share"], cam["estimator"]
+        "camera live: frame time {}, searched share {}, robot estimates withheld {}, estimator {}",
+        cam["frame_time"], cam["searched_share"], cam["ugv_withheld"], cam["estimator"]
     );
-    assert!(
-        rms <= 0.03 || std::env::var_os("ATOC_KEEP").is_some(),
-        "position RMS {rms} m"
-    );
+    assert!(rms <= 0.03, "position RMS {rms} m");
     let est = &cam["estimator"];
     let frames = est["frames"].as_u64().unwrap();
     // 60 s at 30 fps: about 1800 frames, two tags each, nearly all measured.

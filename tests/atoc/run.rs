@@ -54,7 +54,7 @@ fn the_robot_chases_the_quadrotor() {
         s.position_error_rms_m
     );
     // The first 15 s of hover_line move slowly, near the 0.1 m/s below which heading is not
-    // scored: its heading RMS spreads over seeds (0–3: 0.35–0.39 rad with the calibrated
+    // scored: its heading RMS spreads over seeds (0–3: 0.28–0.42 rad with the calibrated
     // camera model, 0.26–0.87 with the idealised one); a chase that lost the target is > 1.
     assert!(
         s.heading_error_rms_rad < 0.5,

@@ -97,6 +97,9 @@ pub struct SampleError {
     pub orientation_rad: f64,
 }
 
+/// The samples, and the render and detection times per frame, s.
+pub type Measured = (Vec<Sample>, Vec<f64>, Vec<f64>);
+
 /// Renders each pose `frames` times (fresh noise each time) and measures the detections.
 /// Also returns the render and detection times per frame, s, measured by `clock`.
 pub fn measure(
@@ -105,7 +108,7 @@ pub fn measure(
     frames: usize,
     seed: u64,
     mut clock: impl FnMut() -> f64,
-) -> Result<(Vec<Sample>, Vec<f64>, Vec<f64>), CameraError> {
+) -> Result<Measured, CameraError> {
     let r = &cfg.rendered;
     let w_c = cfg.world_from_camera.isometry();
     let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, seed)?;

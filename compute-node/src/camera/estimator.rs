@@ -110,6 +110,8 @@ pub struct CameraStats {
 }
 
 /// Where the tag poses come from: the noise model or rendered frames.
+// One per camera, made once: the model's inline size does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Sensor {
     Model(TagDetector),
     Rendered(Box<RenderedCamera>),

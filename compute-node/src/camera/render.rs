@@ -328,9 +328,7 @@ impl Renderer {
             return None; // seen edge-on
         };
         let size = self.tag_size_m;
-        let Some(pattern) = self.pattern(t.tag_id).cloned() else {
-            return None;
-        };
+        let pattern = self.pattern(t.tag_id).cloned()?;
         let s = self.sensor.supersampling as usize;
         let step = 1.0 / s as f64;
         let wu = w as usize;

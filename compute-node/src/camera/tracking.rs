@@ -83,7 +83,9 @@ impl TagTracker {
 
     /// The windows to search in the next frame of a `w × h` image; `None`: the whole frame.
     pub fn plan(&self, w: usize, h: usize) -> Option<Vec<Rect>> {
-        let due = self.frames % u64::from(self.cfg.full_every_frames) == 0;
+        let due = self
+            .frames
+            .is_multiple_of(u64::from(self.cfg.full_every_frames));
         if !self.cfg.enabled || due || self.lost_last || self.tracks.is_empty() {
             return None;
         }

@@ -284,8 +284,10 @@ fn the_shipped_calibration_parses_and_belongs_to_the_default_camera() {
     );
     assert!(f.bin.iter().map(|b| b.frames).sum::<u64>() > 100);
     // The fitted table runs the model.
-    let mut model = CameraConfig::default();
-    model.detector = d.clone();
+    let model = CameraConfig {
+        detector: d.clone(),
+        ..CameraConfig::default()
+    };
     CameraEstimator::new(model, 1).unwrap();
 }
 

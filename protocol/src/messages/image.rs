@@ -81,7 +81,8 @@ mod tests {
     #[test]
     fn a_consistent_frame_passes_and_each_inconsistency_is_named() {
         assert_eq!(frame().validate(), Ok(()));
-        let cases: [(fn(&mut CameraImage), &str); 5] = [
+        type Spoil = fn(&mut CameraImage);
+        let cases: [(Spoil, &str); 5] = [
             (|f| f.encoding = "rgb8".into(), "encoding"),
             (|f| f.width = 0, "width"),
             (|f| f.height = MAX_IMAGE_SIDE_PX + 1, "height"),
