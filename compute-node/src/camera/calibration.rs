@@ -111,9 +111,8 @@ pub fn measure(
 ) -> Result<Measured, CameraError> {
     let r = &cfg.rendered;
     let w_c = cfg.world_from_camera.isometry();
-    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, seed)?;
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?
-        .with_up(w_c.rotation.inverse() * nalgebra::Vector3::z());
+    let mut renderer = Renderer::for_camera(cfg, seed)?;
+    let mut det = TagPoseDetector::for_camera_with_up(cfg)?;
     let (mut samples, mut render_s, mut detect_s) = (Vec::new(), Vec::new(), Vec::new());
     for (k, pose) in poses.iter().enumerate() {
         let truth = camera_from_tag(&w_c, pose);

@@ -12,6 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use super::config::CameraConfig;
 use super::error::CameraError;
 use super::imaging::{Intrinsics, SensorConfig, TAG36H11_CODES};
 use super::tag_pattern::TagPattern;
@@ -100,6 +101,19 @@ impl Rect {
     }
 }
 
+/// The box `[u0, v0, u1, v1]` of image points (a tag's corners).
+pub fn bounds(points: &[[f64; 2]]) -> [f64; 4] {
+    points.iter().fold(
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |[u0, v0, u1, v1], [u, v]| [u0.min(*u), v0.min(*v), u1.max(*u), v1.max(*v)],
+    )
+}
+
 /// One tag in the scene. Tag frame: origin at the tag's centre, z out of the printed face,
 /// x along the pattern's columns, y along its rows upwards (row 0 of the pattern is at +y).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -168,6 +182,13 @@ impl Renderer {
         r.draw_floor(world_from_camera);
         r.radiance.copy_from_slice(&r.floor);
         Ok(r)
+    }
+
+    /// The renderer of `cfg`'s rendered camera at its placement.
+    pub fn for_camera(cfg: &CameraConfig, seed: u64) -> Result<Self, CameraError> {
+        let r = &cfg.rendered;
+        let w_c = cfg.world_from_camera.isometry();
+        Self::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, seed)
     }
 
     pub fn intrinsics(&self) -> &Intrinsics {
@@ -283,26 +304,9 @@ impl Renderer {
             }
         }
         let (w, h) = (self.intr.width_px as i64, self.intr.height_px as i64);
-        let min_u = corners
-            .iter()
-            .map(|c| c[0])
-            .fold(f64::INFINITY, f64::min)
-            .floor() as i64;
-        let max_u = corners
-            .iter()
-            .map(|c| c[0])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .ceil() as i64;
-        let min_v = corners
-            .iter()
-            .map(|c| c[1])
-            .fold(f64::INFINITY, f64::min)
-            .floor() as i64;
-        let max_v = corners
-            .iter()
-            .map(|c| c[1])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .ceil() as i64;
+        let [u0, v0, u1, v1] = bounds(&corners);
+        let (min_u, max_u) = (u0.floor() as i64, u1.ceil() as i64);
+        let (min_v, max_v) = (v0.floor() as i64, v1.ceil() as i64);
         let (i0, i1) = (min_u.max(0), max_u.min(w - 1));
         let (j0, j1) = (min_v.max(0), max_v.min(h - 1));
         if i0 > i1 || j0 > j1 {

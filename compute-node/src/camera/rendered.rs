@@ -51,15 +51,8 @@ impl RenderedCamera {
         r.validate()?;
         let world_from_camera = cfg.world_from_camera.isometry();
         Ok(Self {
-            renderer: Renderer::new(
-                &r.intrinsics,
-                &world_from_camera,
-                &r.sensor,
-                r.tags.size_m,
-                seed,
-            )?,
-            detector: TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)?
-                .with_up(world_from_camera.rotation.inverse() * nalgebra::Vector3::z()),
+            renderer: Renderer::for_camera(cfg, seed)?,
+            detector: TagPoseDetector::for_camera_with_up(cfg)?,
             cfg: r.clone(),
             world_from_camera,
             latency_ns: (cfg.detector.latency_s * 1e9).round() as u64,

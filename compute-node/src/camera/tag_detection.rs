@@ -101,6 +101,18 @@ impl TagPoseDetector {
         })
     }
 
+    /// The detector of `cfg`'s rendered camera, without the up prior.
+    pub fn for_camera(cfg: &super::config::CameraConfig) -> Result<Self, CameraError> {
+        let r = &cfg.rendered;
+        Self::new(&r.apriltag, &r.intrinsics, r.tags.size_m)
+    }
+
+    /// [`Self::for_camera`] with the world's up of its placement ([`Self::with_up`]).
+    pub fn for_camera_with_up(cfg: &super::config::CameraConfig) -> Result<Self, CameraError> {
+        let up_c = cfg.world_from_camera.isometry().rotation.inverse() * Vector3::z();
+        Ok(Self::for_camera(cfg)?.with_up(up_c))
+    }
+
     /// Settles the planar ambiguity by the world's up, `up_c` in the camera frame (see
     /// [`AprilTagConfig::up_prior_ratio`]); without it an ambiguous pose is refused.
     pub fn with_up(mut self, up_c: Vector3<f64>) -> Self {

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::error::CameraError;
-use super::render::Rect;
+use super::render::{Rect, bounds};
 use super::tag_detection::FrameDetections;
 
 /// The tracker's settings (`[compute_node.camera.rendered.tracking]`).
@@ -102,10 +102,7 @@ impl TagTracker {
     }
 
     fn window(&self, corners: &[[f64; 2]; 4], w: usize, h: usize) -> Rect {
-        let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for [u, v] in corners {
-            (u0, v0, u1, v1) = (u0.min(*u), v0.min(*v), u1.max(*u), v1.max(*v));
-        }
+        let [u0, v0, u1, v1] = bounds(corners);
         let grow = self.cfg.grow_sides * (u1 - u0).max(v1 - v0) + self.cfg.margin_px;
         let clip = |x: f64, max: usize| x.clamp(0.0, max as f64) as usize;
         Rect {

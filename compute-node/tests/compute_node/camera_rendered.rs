@@ -72,8 +72,8 @@ fn a_tag_at_a_known_pose_is_detected_within_pixel_bounds() {
     let cfg = rendered();
     let r = &cfg.rendered;
     let w_c = cfg.world_from_camera.isometry();
-    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 3).unwrap();
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m).unwrap();
+    let mut renderer = Renderer::for_camera(&cfg, 3).unwrap();
+    let mut det = TagPoseDetector::for_camera(&cfg).unwrap();
     let f = r.intrinsics.fx_px;
     for (k, pose) in poses().into_iter().enumerate() {
         let tag_id = 5 + k as u32;
@@ -127,10 +127,8 @@ fn a_tag_at_a_known_pose_is_detected_within_pixel_bounds() {
 #[test]
 fn the_floor_alone_gives_no_detection() {
     let cfg = rendered();
-    let r = &cfg.rendered;
-    let w_c = cfg.world_from_camera.isometry();
-    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 1).unwrap();
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m).unwrap();
+    let mut renderer = Renderer::for_camera(&cfg, 1).unwrap();
+    let mut det = TagPoseDetector::for_camera(&cfg).unwrap();
     let frame = renderer.render(&[]).clone();
     let found = det.detect(&frame).unwrap();
     assert!(
@@ -300,10 +298,8 @@ fn with_the_worlds_up_the_chosen_solution_of_a_near_flat_tag_is_the_true_one() {
     let r = &cfg.rendered;
     let w_c = cfg.world_from_camera.isometry();
     let up_c = w_c.rotation.inverse() * Vector3::z();
-    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 11).unwrap();
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m)
-        .unwrap()
-        .with_up(up_c);
+    let mut renderer = Renderer::for_camera(&cfg, 11).unwrap();
+    let mut det = TagPoseDetector::for_camera(&cfg).unwrap().with_up(up_c);
     let mut measured = 0;
     // Flat (robot) and tilted (quadrotor, up to 0.15 rad) tags over the near half of the view.
     for k in 0..24 {

@@ -5,6 +5,7 @@
 //! frame, which is searched whole.
 
 use atoc_compute_node::camera::frames::{isometry_from_planar, isometry_from_rpy};
+use atoc_compute_node::camera::render::bounds;
 use atoc_compute_node::camera::rendered::RenderedCamera;
 use atoc_compute_node::camera::{
     CameraConfig, CameraKind, DetectOutcome, Rect, Renderer, SceneTag, Subject, TagInstance,
@@ -36,14 +37,7 @@ fn windows_around(corners: &[[[f64; 2]; 4]], w: usize, h: usize) -> Vec<Rect> {
     corners
         .iter()
         .map(|c| {
-            let (u0, u1) = (
-                c.iter().map(|p| p[0]).fold(f64::MAX, f64::min),
-                c.iter().map(|p| p[0]).fold(f64::MIN, f64::max),
-            );
-            let (v0, v1) = (
-                c.iter().map(|p| p[1]).fold(f64::MAX, f64::min),
-                c.iter().map(|p| p[1]).fold(f64::MIN, f64::max),
-            );
+            let [u0, v0, u1, v1] = bounds(c);
             let g = (u1 - u0).max(v1 - v0);
             Rect {
                 x0: (u0 - g).max(0.0) as usize,
@@ -60,9 +54,8 @@ fn rendering_windows_gives_the_whole_frames_pixels_inside_them() {
     let mut cfg = rendered();
     cfg.rendered.sensor.noise_std = 0.0; // noise draws differ; the scene and blur must not
     let r = &cfg.rendered;
-    let w_c = cfg.world_from_camera.isometry();
-    let mut whole = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 1).unwrap();
-    let mut part = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 1).unwrap();
+    let mut whole = Renderer::for_camera(&cfg, 1).unwrap();
+    let mut part = Renderer::for_camera(&cfg, 1).unwrap();
     let (w, h) = (
         r.intrinsics.width_px as usize,
         r.intrinsics.height_px as usize,
@@ -121,9 +114,8 @@ fn rendering_windows_gives_the_whole_frames_pixels_inside_them() {
 fn searching_windows_finds_what_the_whole_frame_search_finds() {
     let cfg = rendered();
     let r = &cfg.rendered;
-    let w_c = cfg.world_from_camera.isometry();
-    let mut renderer = Renderer::new(&r.intrinsics, &w_c, &r.sensor, r.tags.size_m, 2).unwrap();
-    let mut det = TagPoseDetector::new(&r.apriltag, &r.intrinsics, r.tags.size_m).unwrap();
+    let mut renderer = Renderer::for_camera(&cfg, 2).unwrap();
+    let mut det = TagPoseDetector::for_camera(&cfg).unwrap();
     let (w, h) = (
         r.intrinsics.width_px as usize,
         r.intrinsics.height_px as usize,
