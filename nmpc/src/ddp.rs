@@ -9,12 +9,13 @@
 use atoc_control::DdrState;
 use nalgebra::{Matrix2, Vector2};
 
-use crate::clock::Clock;
+use crate::budget::Meter;
 use crate::config::{HessianMode, NmpcConfig};
 use crate::discrete::{Discretization, NodeVal, StageLin};
 use crate::problem::{Problem, StateQuad, Vec9, projected_gradient_inf};
 use crate::riccati::{Pattern, S9, StageQ, add_curvature};
-use crate::status::{ExitReason, SolveStatus};
+use crate::starts::{MULTI_STARTS, fill as fill_start};
+use crate::status::{ExitReason, SolveStatus, StartKind};
 
 /// Accept a step when the actual decrease is at least this fraction of the model's.
 const ETA: f64 = 1e-4;
@@ -65,6 +66,10 @@ pub struct Workspace {
     /// the exact heading curvature, `k = 0..=N` (entry 0 unused).
     sq: Vec<StateQuad>,
     h_th_exact: Vec<f64>,
+    /// Each multi-start start's iterate after its probe, start-major.
+    probe_u: Vec<f64>,
+    /// The last `run` stopped at its probe cap.
+    probe_capped: bool,
     /// Backward passes of the last solve (diagnostics).
     pub backward_passes: u32,
     pub forward_passes: u32,
@@ -115,6 +120,8 @@ impl Workspace {
             pattern,
             sq: vec![StateQuad::default(); n + 1],
             h_th_exact: vec![0.0; n + 1],
+            probe_u: vec![0.0; MULTI_STARTS.len() * 2 * n],
+            probe_capped: false,
             backward_passes: 0,
             forward_passes: 0,
         }
@@ -138,11 +145,17 @@ impl Workspace {
         projected_gradient_inf(&self.u, &self.grad, self.prob.lo, self.prob.hi)
     }
 
-    /// Runs the solver from `self.u` (already within the bounds).
-    pub fn run(&mut self, cfg: &NmpcConfig, clock: &dyn Clock, t0: f64) -> SolveStatus {
+    /// Runs the solver from `self.u` (already within the bounds), counting on `meter`;
+    /// `probe` caps this descent's iterations (a multi-start's probe), stopping it with
+    /// `MaxIterations`.
+    pub fn run(
+        &mut self,
+        cfg: &NmpcConfig,
+        meter: &mut Meter<'_>,
+        probe: Option<u32>,
+    ) -> SolveStatus {
         let exact = cfg.hessian == HessianMode::Exact;
-        self.backward_passes = 0;
-        self.forward_passes = 0;
+        self.probe_capped = false;
         let mut j = self.prob.rollout(&self.u, &mut self.xs, &mut self.vals);
         let mut pg = self.evaluate_gradient();
         let mut mu = 0.0_f64;
@@ -157,18 +170,18 @@ impl Workspace {
             if !(j.is_finite() && pg.is_finite()) {
                 break ExitReason::NoProgress;
             }
-            if it >= cfg.max_iterations {
+            if probe.is_some_and(|p| it >= p) {
+                self.probe_capped = true;
                 break ExitReason::MaxIterations;
             }
-            if let Some(tmax) = cfg.max_time_s
-                && clock.now_s() - t0 >= tmax
-            {
-                break ExitReason::TimeBudget;
+            if let Some(why) = meter.stop_before_iteration() {
+                break why;
             }
             if mu > MU_MAX {
                 break ExitReason::NoProgress;
             }
             it += 1;
+            meter.count_iteration();
             let Some((dv1, dv2)) = self.solve_qp(exact, mu) else {
                 break ExitReason::NoProgress;
             };
@@ -220,7 +233,73 @@ impl Workspace {
             cost: j,
             projected_gradient_inf: pg,
             solve_time_s: 0.0,
+            start: StartKind::Given,
         }
+    }
+
+    /// Multi-start (crate docs, [`crate::starts`]). The thesis's start (the first of
+    /// [`MULTI_STARTS`]) is run to the end first, exactly as a [`crate::WarmStart::Cold`]
+    /// solve; every other start then descends for at most `probe` iterations, and the
+    /// `finalists` of them lowest after their probe are run to the end. The lowest final
+    /// cost wins, so the result is never above the single cold start's (nor above any
+    /// start's probe: every accepted step decreases the cost). When the budget runs out the
+    /// best iterate so far is returned.
+    pub fn run_multistart(
+        &mut self,
+        cfg: &NmpcConfig,
+        meter: &mut Meter<'_>,
+        probe: u32,
+        finalists: usize,
+    ) -> SolveStatus {
+        let n2 = 2 * self.prob.horizon;
+        let mut probed: [Option<(SolveStatus, bool)>; MULTI_STARTS.len()] =
+            [None; MULTI_STARTS.len()];
+        let mut stopped = false;
+        for (i, &kind) in MULTI_STARTS.iter().enumerate() {
+            fill_start(kind, &self.prob, &mut self.u);
+            meter.restart_pace();
+            let mut st = self.run(cfg, meter, (i > 0).then_some(probe));
+            st.start = kind;
+            self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
+            let open = self.probe_capped;
+            probed[i] = Some((st, open));
+            if !open && !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
+                // The meter stopped it: no time or iterations left for other starts.
+                stopped = true;
+                break;
+            }
+        }
+        // Starts by probe cost, lowest first (ties: the earlier start).
+        let mut order = [0usize; MULTI_STARTS.len()];
+        for (k, o) in order.iter_mut().enumerate() {
+            *o = k;
+        }
+        let key = |i: &usize| probed[*i].map_or(f64::INFINITY, |p| p.0.cost);
+        order[1..].sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.cmp(b)));
+        let mut best: Option<(usize, SolveStatus)> = None;
+        for &i in order.iter().take(1 + finalists) {
+            let Some((mut st, open)) = probed[i] else {
+                continue;
+            };
+            if open && !stopped {
+                self.u.copy_from_slice(&self.probe_u[i * n2..(i + 1) * n2]);
+                meter.restart_pace();
+                let start = st.start;
+                st = self.run(cfg, meter, None);
+                st.start = start;
+                self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
+                if !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
+                    stopped = true;
+                }
+            }
+            if best.is_none_or(|b| st.cost < b.1.cost) {
+                best = Some((i, st));
+            }
+        }
+        let (i, mut st) = best.expect("at least one start");
+        self.u.copy_from_slice(&self.probe_u[i * n2..(i + 1) * n2]);
+        st.iterations = meter.iterations;
+        st
     }
 
     #[inline]

@@ -97,6 +97,7 @@
 //! [`CostFunction`], used by the tests to check the solver.
 
 pub use atoc_control::clock;
+pub mod budget;
 pub mod config;
 pub mod cost_function;
 mod ddp;
@@ -107,16 +108,18 @@ pub mod problem;
 pub mod reference;
 mod riccati;
 pub mod solver;
+pub mod starts;
 pub mod status;
 pub mod target;
 pub mod warm;
 
 pub use atoc_control::{DdrModel, DdrState};
+pub use budget::Budget;
 pub use clock::{Clock, NoClock};
 pub use config::{HessianMode, NmpcConfig, NmpcWeights};
 pub use cost_function::CostFunction;
 pub use error::NmpcError;
-pub use solver::{NmpcSolver, Solution, WarmStart};
-pub use status::{ExitReason, SolveStatus};
+pub use solver::{MULTI_START_FINALISTS, MULTI_START_PROBE, NmpcSolver, Solution, WarmStart};
+pub use status::{ExitReason, SolveStatus, StartKind};
 pub use target::TargetState;
 pub use warm::{cold_start, shift_warm_start};

@@ -2,13 +2,14 @@
 
 use atoc_control::{DdrModel, DdrState};
 
+use crate::budget::{Budget, Meter};
 use crate::clock::Clock;
 use crate::config::NmpcConfig;
 use crate::cost_function::check_state;
 use crate::ddp::Workspace;
 use crate::discrete::Discretization;
 use crate::error::NmpcError;
-use crate::status::SolveStatus;
+use crate::status::{SolveStatus, StartKind};
 use crate::target::TargetState;
 
 /// Where a solve starts.
@@ -19,7 +20,18 @@ pub enum WarmStart<'a> {
     /// A given sequence of 2N inputs (e.g. [`crate::warm::shift_warm_start`] of the previous
     /// solution); values outside the bounds are projected onto them.
     Sequence(&'a [f64]),
+    /// A cold solve from several starts ([`crate::starts::MULTI_STARTS`]): the thesis's
+    /// start is solved as [`WarmStart::Cold`] would, the others descend a few iterations
+    /// ([`MULTI_START_PROBE`]) and the best [`MULTI_START_FINALISTS`] are finished; the
+    /// lowest cost wins, so it is never above `Cold`'s. The status names the winner.
+    MultiStart,
 }
+
+/// Iterations each start of a [`WarmStart::MultiStart`] but the thesis's gets before the
+/// finalists are chosen (default of [`NmpcSolver::set_multistart`]).
+pub const MULTI_START_PROBE: u32 = 2;
+/// Starts of a [`WarmStart::MultiStart`] run to the end besides the thesis's (default).
+pub const MULTI_START_FINALISTS: usize = 2;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
@@ -43,6 +55,7 @@ pub struct NmpcSolver {
     config: NmpcConfig,
     disc: Discretization,
     workspaces: Vec<Option<Box<Workspace>>>,
+    multistart: (u32, usize),
 }
 
 impl NmpcSolver {
@@ -56,7 +69,14 @@ impl NmpcSolver {
             config,
             disc,
             workspaces,
+            multistart: (MULTI_START_PROBE, MULTI_START_FINALISTS),
         })
+    }
+
+    /// A [`WarmStart::MultiStart`]'s probe iterations per start and the number of
+    /// finalists run to the end besides the thesis's start (0..=4).
+    pub fn set_multistart(&mut self, probe: u32, finalists: usize) {
+        self.multistart = (probe, finalists.min(crate::starts::MULTI_STARTS.len() - 1));
     }
 
     pub fn config(&self) -> &NmpcConfig {
@@ -89,6 +109,52 @@ impl NmpcSolver {
         Ok(Solution { inputs, status })
     }
 
+    /// As [`NmpcSolver::solve`] within a per-solve [`Budget`]; see
+    /// [`NmpcSolver::solve_budgeted_into`].
+    pub fn solve_budgeted(
+        &mut self,
+        state: &DdrState,
+        target: &TargetState,
+        horizon: usize,
+        warm: WarmStart<'_>,
+        budget: Budget,
+        clock: &dyn Clock,
+    ) -> Result<Solution, NmpcError> {
+        let mut inputs = vec![0.0; 2 * horizon.min(self.config.max_horizon)];
+        let status =
+            self.solve_budgeted_into(state, target, horizon, warm, budget, clock, &mut inputs)?;
+        Ok(Solution { inputs, status })
+    }
+
+    /// The sequence a multi-start's start `kind` begins from on this instance (2N values
+    /// into `out`; `Given` leaves `out` unchanged).
+    pub fn start_sequence(
+        &mut self,
+        kind: StartKind,
+        state: &DdrState,
+        target: &TargetState,
+        horizon: usize,
+        out: &mut [f64],
+    ) -> Result<(), NmpcError> {
+        self.config.check_horizon(horizon)?;
+        check_state(state)?;
+        target.check()?;
+        if out.len() != 2 * horizon {
+            return Err(NmpcError::BufferLength {
+                what: "start sequence",
+                expected: 2 * horizon,
+                got: out.len(),
+            });
+        }
+        let cfg = self.config;
+        let disc = &self.disc;
+        let ws = self.workspaces[horizon]
+            .get_or_insert_with(|| Box::new(Workspace::new(disc.clone(), &cfg, horizon)));
+        ws.prob.set_instance(state, target);
+        crate::starts::fill(kind, &ws.prob, out);
+        Ok(())
+    }
+
     /// As [`NmpcSolver::solve`], writing the 2N inputs into `out`: no allocation after the
     /// first solve at this horizon.
     pub fn solve_into(
@@ -100,6 +166,24 @@ impl NmpcSolver {
         clock: &dyn Clock,
         out: &mut [f64],
     ) -> Result<SolveStatus, NmpcError> {
+        self.solve_budgeted_into(state, target, horizon, warm, Budget::UNLIMITED, clock, out)
+    }
+
+    /// As [`NmpcSolver::solve_into`] within a per-solve [`Budget`] (the time or iterations
+    /// left before the caller's deadline): it returns, with
+    /// [`crate::ExitReason::BudgetExhausted`] and the best iterate, when the budget runs out.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_budgeted_into(
+        &mut self,
+        state: &DdrState,
+        target: &TargetState,
+        horizon: usize,
+        warm: WarmStart<'_>,
+        budget: Budget,
+        clock: &dyn Clock,
+        out: &mut [f64],
+    ) -> Result<SolveStatus, NmpcError> {
+        budget.validate()?;
         self.config.check_horizon(horizon)?;
         check_state(state)?;
         target.check()?;
@@ -127,15 +211,27 @@ impl NmpcSolver {
         let ws = self.workspaces[horizon]
             .get_or_insert_with(|| Box::new(Workspace::new(disc.clone(), &cfg, horizon)));
         ws.prob.set_instance(state, target);
-        match warm {
-            WarmStart::Cold => ws.u.fill(cfg.omega_max_radps),
+        ws.backward_passes = 0;
+        ws.forward_passes = 0;
+        let mut meter = Meter::new(&cfg, budget, clock, t0);
+        let mut status = match warm {
+            WarmStart::Cold => {
+                ws.u.fill(cfg.omega_max_radps);
+                let mut st = ws.run(&cfg, &mut meter, None);
+                st.start = StartKind::Upper;
+                st
+            }
             WarmStart::Sequence(s) => {
                 for (d, v) in ws.u.iter_mut().zip(s) {
                     *d = v.clamp(cfg.omega_min_radps, cfg.omega_max_radps);
                 }
+                ws.run(&cfg, &mut meter, None)
             }
-        }
-        let mut status = ws.run(&cfg, clock, t0);
+            WarmStart::MultiStart => {
+                let (probe, finalists) = self.multistart;
+                ws.run_multistart(&cfg, &mut meter, probe, finalists)
+            }
+        };
         out.copy_from_slice(&ws.u);
         status.solve_time_s = clock.now_s() - t0;
         Ok(status)

@@ -61,3 +61,24 @@ pub fn tracking_instance(r: &mut ChaCha8Rng) -> (DdrState, TargetState) {
 pub fn random_inputs(r: &mut ChaCha8Rng, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..2 * n).map(|_| r.random_range(lo..hi)).collect()
 }
+
+/// A cold instance of the suite: the robot at the origin with a random heading and
+/// its wheels spinning steadily at up to ±8 rad/s each, the target up to 1.5 m away in any
+/// direction, with any heading and a chase-like speed.
+pub fn cold_suite_instance(r: &mut ChaCha8Rng) -> (DdrState, TargetState) {
+    let p = atoc_nmpc::DdrModel::thesis().params;
+    let wr = atoc_control::wheel::steady_state(&p.right, r.random_range(-8.0..8.0));
+    let wl = atoc_control::wheel::steady_state(&p.left, r.random_range(-8.0..8.0));
+    let th: f64 = r.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let x = DdrState::from([0.0, 0.0, th, wr[0], wr[1], wr[2], wl[0], wl[1], wl[2]]);
+    let dist: f64 = 1.5 * r.random_range(0.0f64..1.0).sqrt();
+    let bearing: f64 = r.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let t = TargetState::from_array([
+        dist * bearing.cos(),
+        dist * bearing.sin(),
+        r.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        r.random_range(0.0..0.3),
+        r.random_range(-0.5..0.5),
+    ]);
+    (x, t)
+}

@@ -439,7 +439,12 @@ fn warm_start_outside_the_bounds_is_projected() {
         .solve(&x, &t, 10, WarmStart::Sequence(&wild), &NoClock)
         .unwrap();
     let b = s.solve(&x, &t, 10, WarmStart::Cold, &NoClock).unwrap();
-    assert_eq!(a, b);
+    assert_eq!(a.inputs, b.inputs);
+    let start_aside = |st: &atoc_nmpc::SolveStatus| atoc_nmpc::SolveStatus {
+        start: atoc_nmpc::StartKind::Given,
+        ..*st
+    };
+    assert_eq!(start_aside(&a.status), start_aside(&b.status));
 }
 
 #[test]
