@@ -130,6 +130,29 @@ pub struct NmpcBenchArgs {
     /// Timeout for the CasADi peer run, all jobs together [s].
     #[arg(long, default_value_t = 3600.0)]
     pub peer_timeout_s: f64,
+    /// Instances of the seeded cold-start suite [default: 200; with --quick 10]; 0: none.
+    #[arg(long)]
+    pub suite_count: Option<usize>,
+    /// Seed of the cold-start suite.
+    #[arg(long, default_value_t = 1)]
+    pub suite_seed: u64,
+    /// Horizon of the cold-start suite.
+    #[arg(long, default_value_t = 100)]
+    pub suite_horizon: usize,
+    /// Timed solves per suite instance and mode (the median is kept).
+    #[arg(long, default_value_t = 5)]
+    pub suite_repeats: usize,
+    /// The suite's reference solver when no stored reference matches: ipopt (PANOC if
+    /// IPOPT cannot run) or panoc.
+    #[arg(long, default_value = "ipopt")]
+    pub suite_reference: String,
+    /// A stored suite reference, used when it is for the same seed, horizon and problem
+    /// [default: instances/cold-suite-ipopt.json of this package].
+    #[arg(long)]
+    pub suite_reference_file: Option<PathBuf>,
+    /// Write the suite reference used to this file.
+    #[arg(long)]
+    pub suite_reference_out: Option<PathBuf>,
 }
 
 impl NmpcBenchArgs {
@@ -147,7 +170,30 @@ impl NmpcBenchArgs {
             self.panoc_tol.is_finite() && self.panoc_tol > 0.0 && self.panoc_max_iter > 0,
             "--panoc-tol and --panoc-max-iter must be positive"
         );
+        let suite_count = self
+            .suite_count
+            .unwrap_or(if self.quick { 10 } else { 200 });
+        let reference = match self.suite_reference.as_str() {
+            "ipopt" => bench::suite::ReferenceSolver::Ipopt,
+            "panoc" => bench::suite::ReferenceSolver::Panoc,
+            other => anyhow::bail!("--suite-reference {other}: expected ipopt or panoc"),
+        };
+        anyhow::ensure!(self.suite_repeats > 0, "--suite-repeats must be at least 1");
+        let suite = (suite_count > 0).then(|| bench::suite::SuiteOptions {
+            count: suite_count,
+            seed: self.suite_seed,
+            horizon: self.suite_horizon,
+            repeats: self.suite_repeats,
+            reference,
+            stored: Some(
+                self.suite_reference_file
+                    .clone()
+                    .unwrap_or_else(bench::suite::default_reference_file),
+            ),
+            write: self.suite_reference_out.clone(),
+        });
         let opts = BenchOptions {
+            suite,
             horizons: self.horizons.clone().unwrap_or(h),
             steps: self.steps.unwrap_or(s),
             repeats: self.repeats.unwrap_or(r),
@@ -247,6 +293,27 @@ pub fn run(cmd: &BenchCmd) -> Result<()> {
                         row.t_wall_p50_ms.unwrap_or(f64::NAN),
                         row.ours_cost_check_rel_max.unwrap_or(f64::NAN)
                     );
+                }
+            }
+            if let Some(suite) = &report.suite {
+                if let Some(path) = &args.json_out {
+                    let mut text = String::new();
+                    for row in &suite.rows {
+                        text.push_str(&serde_json::to_string(row)?);
+                        text.push('\n');
+                    }
+                    let mut f = std::fs::OpenOptions::new()
+                        .append(true)
+                        .open(path)
+                        .with_context(|| format!("appending to {}", path.display()))?;
+                    std::io::Write::write_all(&mut f, text.as_bytes())?;
+                }
+                if args.json {
+                    for row in &suite.rows {
+                        println!("{}", serde_json::to_string(row)?);
+                    }
+                } else {
+                    print!("{}", bench::suite::table(suite));
                 }
             }
             for note in &report.notes {

@@ -229,6 +229,10 @@ pub struct AgentConfig {
     pub cpu_factor: f64,
     pub timing: TimingMode,
     pub modeled: ModeledTiming,
+    /// Time kept free before the period's deadline \[s\] (onboard time, i.e. after
+    /// `cpu_factor`): an onboard solve's budget is `ts_s` minus the time already lost (a
+    /// remote attempt) minus this (docs/deadlines.md). Default 2 ms, 5 % of T_s.
+    pub deadline_margin_s: f64,
     /// Lockstep: longest wall wait on a tick for the camera estimates stamped t_k \[s\].
     pub camera_wait_s: f64,
     /// Period of the live compute-node refresh (liveliness query) \[s\] (wall).
@@ -264,6 +268,7 @@ impl Default for AgentConfig {
             cpu_factor: 1.0,
             timing: TimingMode::Measured,
             modeled: ModeledTiming::default(),
+            deadline_margin_s: 0.002,
             camera_wait_s: 0.5,
             node_refresh_s: 0.5,
             delay_smoothing: 0.2,
@@ -320,6 +325,16 @@ impl AgentConfig {
         }
         positive("remote_deadline_s", self.remote_deadline_s)?;
         positive("cpu_factor", self.cpu_factor)?;
+        non_negative("deadline_margin_s", self.deadline_margin_s)?;
+        if self.deadline_margin_s >= self.ts_s {
+            return Err(ConfigError::Invalid {
+                field: "deadline_margin_s",
+                reason: format!(
+                    "{} leaves no time for a solve in a period of {} s",
+                    self.deadline_margin_s, self.ts_s
+                ),
+            });
+        }
         positive("camera_wait_s", self.camera_wait_s)?;
         positive("node_refresh_s", self.node_refresh_s)?;
         positive("camera_max_age_s", self.camera_max_age_s)?;

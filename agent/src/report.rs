@@ -192,6 +192,12 @@ pub struct AgentReport {
     pub camera_age_max_s: f64,
     /// Onboard solves that returned an error.
     pub solver_errors: u64,
+    /// Onboard solves stopped by their deadline budget (`BudgetExhausted`, best iterate
+    /// applied), and periods where no solve fitted the time left (the held sequence applied).
+    #[serde(default)]
+    pub budget_stops: u64,
+    #[serde(default)]
+    pub budget_skips: u64,
     /// Commands or decisions the bus refused to publish.
     pub publish_errors: u64,
     /// Compute time of onboard solves per N (× cpu_factor, or modeled).

@@ -270,10 +270,7 @@ impl Workspace {
             }
         }
         // Starts by probe cost, lowest first (ties: the earlier start).
-        let mut order = [0usize; MULTI_STARTS.len()];
-        for (k, o) in order.iter_mut().enumerate() {
-            *o = k;
-        }
+        let mut order: [usize; MULTI_STARTS.len()] = std::array::from_fn(|k| k);
         let key = |i: &usize| probed[*i].map_or(f64::INFINITY, |p| p.0.cost);
         order[1..].sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.cmp(b)));
         let mut best: Option<(usize, SolveStatus)> = None;

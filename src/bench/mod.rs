@@ -11,6 +11,9 @@
 //!   every peer solves that same job from that same warm start, so all solvers see identical
 //!   problems. The first step (a cold solve) is not counted.
 //!
+//! - `suite` ([`suite`]): seeded random cold instances at one horizon, our single start
+//!   against our multi-start, both against an independent solver's best of three starts.
+//!
 //! Times are wall times around the solve call: ours and PANOC in-process (PANOC's cache
 //! allocated once per horizon; building its cost function per job is not timed), IPOPT by
 //! `time.perf_counter` around `solver()` in the script (its problem is built once per
@@ -24,6 +27,7 @@ pub mod ours;
 pub mod panoc;
 pub mod remote;
 pub mod report;
+pub mod suite;
 
 use std::path::PathBuf;
 
@@ -95,6 +99,8 @@ pub struct BenchOptions {
     pub peers: Vec<Peer>,
     pub panoc: panoc::PanocOptions,
     pub ipopt: ipopt::IpoptOptions,
+    /// The seeded cold-start suite (`None`: not run).
+    pub suite: Option<suite::SuiteOptions>,
 }
 
 impl BenchOptions {
@@ -118,6 +124,7 @@ pub fn default_casadi_script() -> PathBuf {
 #[derive(Debug, Clone)]
 pub struct BenchReport {
     pub rows: Vec<Row>,
+    pub suite: Option<suite::SuiteReport>,
     pub notes: Vec<String>,
 }
 
@@ -163,6 +170,11 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         None
     };
 
+    let suite = match &opts.suite {
+        Some(so) => Some(suite::run(&model, &config, so, &opts.panoc, &opts.ipopt)?),
+        None => None,
+    };
+
     let mut rows = Vec::new();
     for &n in &opts.horizons {
         for mode in [Mode::Cold, Mode::Warm] {
@@ -197,5 +209,5 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
             }
         }
     }
-    Ok(BenchReport { rows, notes })
+    Ok(BenchReport { rows, suite, notes })
 }

@@ -19,6 +19,7 @@
 //! (`horizon` `None` and placement `Onboard` when no solve was planned, before the first
 //! estimates).
 
+mod budget;
 mod emitted;
 mod gate;
 mod inputs;
@@ -32,7 +33,7 @@ pub use solution::Sequence;
 
 use atoc_control::time::s_to_ns;
 use atoc_control::{DdrModel, DdrState};
-use atoc_nmpc::{Clock, NmpcSolver, NoClock, TargetState, WarmStart};
+use atoc_nmpc::{Clock, ExitReason, NmpcSolver, NoClock, TargetState, WarmStart};
 use atoc_protocol::{
     CameraUav, CameraUgv, ClockTick, Decision, EncoderReading, Horizon, Id, Placement,
     SolveRequest, WheelCmd,
@@ -483,23 +484,35 @@ impl AgentCore {
     ) -> Option<FreshSolution> {
         let warm = match warm {
             Some(w) => WarmStart::Sequence(w),
-            None => WarmStart::Cold,
+            None => WarmStart::MultiStart,
         };
-        // The solver's time budget (if any) runs on the given clock; otherwise it reads none,
+        // What is left of the period bounds the solve (module `budget`): a solve cannot
+        // make the command late.
+        let Some(budget) = budget::onboard(&self.cfg, n, lost_s) else {
+            self.tally.report.budget_skips += 1;
+            tracing::debug!(horizon = %n, lost_s, "no time left for an onboard solve");
+            return None;
+        };
+        // Measured timing: the budget runs on the given clock. Modeled: it is in iterations
+        // and the solver reads no clock (unless the config's own time limit asks for one),
         // so the two readings below are the only ones.
-        let budget_clock: &dyn Clock = if self.cfg.nmpc.max_time_s.is_some() {
-            clock
-        } else {
-            &NoClock
-        };
+        let budget_clock: &dyn Clock =
+            if budget.time_s.is_some() || self.cfg.nmpc.max_time_s.is_some() {
+                clock
+            } else {
+                &NoClock
+            };
         let t0 = clock.now_s();
-        let result = self
-            .solver
-            .solve(state, target, n.steps(), warm, budget_clock);
+        let result =
+            self.solver
+                .solve_budgeted(state, target, n.steps(), warm, budget, budget_clock);
         let measured_s = clock.now_s() - t0;
         self.tally.counters.onboard_solves += 1;
         match result {
             Ok(sol) => {
+                if sol.status.exit == ExitReason::BudgetExhausted {
+                    self.tally.report.budget_stops += 1;
+                }
                 let t = self.timing.onboard_s(measured_s, n, sol.status.iterations);
                 self.tally.onboard_times.push(n, t);
                 self.delays.record_onboard(n, t);

@@ -81,7 +81,7 @@ impl SolveTimes {
         a.iterations += u64::from(iterations);
         match exit {
             ExitReason::Converged => a.converged += 1,
-            ExitReason::TimeBudget => a.time_budget += 1,
+            ExitReason::TimeBudget | ExitReason::BudgetExhausted => a.time_budget += 1,
             ExitReason::MaxIterations | ExitReason::NoProgress => {}
         }
     }

@@ -38,7 +38,8 @@ fn exit_of(e: ExitReason) -> SolveExit {
     match e {
         ExitReason::Converged => SolveExit::Converged,
         ExitReason::MaxIterations => SolveExit::MaxIterations,
-        ExitReason::TimeBudget => SolveExit::TimeBudget,
+        // The request's deadline is the only per-solve budget a node applies.
+        ExitReason::TimeBudget | ExitReason::BudgetExhausted => SolveExit::TimeBudget,
         ExitReason::NoProgress => SolveExit::NoProgress,
     }
 }
@@ -74,7 +75,7 @@ fn process<T>(shared: &Shared<T>, solver: &mut NmpcSolver, job: Job<T>) {
     let target = TargetState::from_array(req.target);
     let warm = match &req.warm_start {
         Some(w) => WarmStart::Sequence(w),
-        None => WarmStart::Cold,
+        None => WarmStart::MultiStart,
     };
     let budget = BudgetClock::new(clock, budget_s);
     let t0 = clock.now_s();

@@ -126,7 +126,7 @@ fn direct(req: &SolveRequest) -> atoc_nmpc::Solution {
     let mut solver = NmpcSolver::new(DdrModel::thesis(), NmpcConfig::default()).unwrap();
     let warm = match &req.warm_start {
         Some(w) => WarmStart::Sequence(w),
-        None => WarmStart::Cold,
+        None => WarmStart::MultiStart,
     };
     solver
         .solve(

@@ -128,7 +128,7 @@ fn direct(req: &SolveRequest) -> Vec<f64> {
         &DdrState::from(req.state),
         &TargetState::from_array(req.target),
         usize::from(req.horizon),
-        WarmStart::Cold,
+        WarmStart::MultiStart,
         &NoClock,
     )
     .unwrap()
@@ -323,7 +323,7 @@ async fn a_node_solves_only_the_problem_the_agent_asked_for() {
             &DdrState::from(req.state),
             &TargetState::from_array(req.target),
             req.horizon.steps(),
-            WarmStart::Cold,
+            WarmStart::MultiStart,
             &NoClock,
         )
         .unwrap()
