@@ -61,7 +61,7 @@ mod tests {
 
     #[test]
     fn modeled_budget_is_the_most_iterations_that_fit() {
-        let h = Horizon::try_from(100).unwrap();
+        let h = Horizon::try_from(100u16).unwrap();
         for cpu in [1.0, 5.0, 40.0] {
             for lost in [0.0, 0.005, 0.02, 0.03] {
                 let c = cfg(TimingMode::Modeled, cpu);
@@ -84,7 +84,7 @@ mod tests {
 
     #[test]
     fn measured_budget_is_the_time_left_on_this_machine() {
-        let h = Horizon::try_from(30).unwrap();
+        let h = Horizon::try_from(30u16).unwrap();
         let c = cfg(TimingMode::Measured, 4.0);
         let b = onboard(&c, h, 0.01).unwrap();
         let want = (0.04 - 0.01 - 0.002) / 4.0;
@@ -94,7 +94,7 @@ mod tests {
 
     #[test]
     fn no_budget_when_nothing_fits() {
-        let h = Horizon::try_from(100).unwrap();
+        let h = Horizon::try_from(100u16).unwrap();
         for t in [TimingMode::Measured, TimingMode::Modeled] {
             assert_eq!(onboard(&cfg(t, 1.0), h, 0.039), None);
             assert_eq!(onboard(&cfg(t, 1.0), h, f64::NAN), None);
