@@ -254,6 +254,8 @@ pub struct AgentConfig {
     /// Nominal robot model used for prediction, the observer and the NMPC (Table 3.2).
     pub ddr: DdrParams,
     pub observer: ObserverConfig,
+    /// The camera's target shaped into the NMPC's reference (heading lag, slow target).
+    pub reference: crate::estimate::ReferenceConfig,
 }
 
 impl Default for AgentConfig {
@@ -278,6 +280,7 @@ impl Default for AgentConfig {
             nmpc: NmpcConfig::default(),
             ddr: DdrParams::thesis(),
             observer: ObserverConfig::default(),
+            reference: crate::estimate::ReferenceConfig::default(),
         }
     }
 }
@@ -369,6 +372,7 @@ impl AgentConfig {
             });
         }
         self.observer.validate().map_err(ConfigError::Observer)?;
+        self.reference.validate()?;
         Ok(())
     }
 }

@@ -20,6 +20,17 @@
 //! interval `Δs = r(Δϑ_r + Δϑ_l)/2`, `Δθ = r(Δϑ_r − Δϑ_l)/L`, the position advanced along
 //! the mid-interval heading.
 //!
+//! The camera's θ_t comes out of a low-pass filter, so it lags the target's direction of
+//! motion by the filter's group delay, and its ω_t is meaningless where the heading of motion
+//! is (a slow target). [`ReferenceConfig`] shapes the estimate into the NMPC's reference
+//! ([`Estimator::target`]; [`Estimator::raw_target`] is the camera's):
+//! - at `ṽ_t ≥ min_speed_mps`: `θ_ref = θ̃_t + clamp(ω̃_t τ, ±max_heading_advance_rad)`, τ =
+//!   `heading_lag_s` (a 2nd-order Butterworth at f_c delays a ramp by `√2 / (2π f_c)`, 0.45 s
+//!   at the shipped 0.5 Hz), and `ω_ref = ω̃_t`;
+//! - below it: `θ_ref = θ̃_t` (the camera holds the last heading of motion) and `ω_ref = 0`:
+//!   the scoring counts no heading there either (5.1.5b with `heading_min_speed_mps`), and a
+//!   turn rate from a nearly still target would only curl the predicted path.
+//!
 //! The first reading is the observer's reference: the robot is taken at rest with zero
 //! integral errors (world-sim starts it so). An agent started on a moving robot converges in
 //! ω and i within the observer's time constants, but keeps the integrators' offset.
@@ -30,6 +41,7 @@ use atoc_control::time::ns_to_s;
 use atoc_control::{DdrParams, DdrState, ObserverConfig, WheelInput, WheelObserver, WheelStates};
 use atoc_nmpc::TargetState;
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
 
 use crate::error::InputError;
 
@@ -44,6 +56,59 @@ pub const ODOMETRY_HISTORY_NS: u64 = 2_000_000_000;
 /// Longest encoder interval integrated \[s\]; past it the observer restarts its angle
 /// reference (the robot's motion in between is unknown).
 pub const MAX_ENCODER_GAP_S: f64 = 10.0;
+
+/// How the camera's target estimate becomes the NMPC's reference (module docs). The default
+/// passes it through unchanged (the thesis's use of the camera's ξ̃_t).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceConfig {
+    /// Below this target speed ω_t is not used and θ_t not advanced \[m/s\] (default 0: off;
+    /// the shipped system file sets the scoring's `heading_min_speed_mps`, 0.1).
+    pub min_speed_mps: f64,
+    /// Lag of the camera's θ_t, made up by `ω_t · heading_lag_s` \[s\] (default 0: off).
+    pub heading_lag_s: f64,
+    /// Largest advance of θ_t \[rad\] (default 0.5): the lag compensation must not turn a
+    /// transient of ω_t into a swing of the reference.
+    pub max_heading_advance_rad: f64,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        Self {
+            min_speed_mps: 0.0,
+            heading_lag_s: 0.0,
+            max_heading_advance_rad: 0.5,
+        }
+    }
+}
+
+impl ReferenceConfig {
+    pub fn validate(&self) -> Result<(), atoc_control::check::InvalidValue> {
+        use atoc_control::check::non_negative;
+        non_negative("reference.min_speed_mps", self.min_speed_mps)?;
+        non_negative("reference.heading_lag_s", self.heading_lag_s)?;
+        non_negative(
+            "reference.max_heading_advance_rad",
+            self.max_heading_advance_rad,
+        )?;
+        Ok(())
+    }
+
+    /// The reference made from the camera's target (module docs).
+    pub fn apply(&self, t: &TargetState) -> TargetState {
+        if t.v_mps < self.min_speed_mps {
+            return TargetState {
+                omega_radps: 0.0,
+                ..*t
+            };
+        }
+        let lim = self.max_heading_advance_rad;
+        TargetState {
+            theta_rad: t.theta_rad + (t.omega_radps * self.heading_lag_s).clamp(-lim, lim),
+            ..*t
+        }
+    }
+}
 
 /// Wheel set-points `[ω_dr, ω_dl]` in force over time, as this agent commanded them.
 #[derive(Debug, Clone)]
@@ -159,6 +224,7 @@ pub struct Estimator {
     axle_length_m: f64,
     pose: Option<PoseEstimate>,
     target: Option<TargetEstimate>,
+    reference: ReferenceConfig,
 }
 
 fn finite(what: &'static str, vals: &[f64]) -> Result<(), InputError> {
@@ -185,7 +251,14 @@ impl Estimator {
             axle_length_m: ddr.axle_length_m,
             pose: None,
             target: None,
+            reference: ReferenceConfig::default(),
         })
+    }
+
+    /// Shapes the target estimates into the reference by `r` from now on (module docs).
+    pub fn with_reference(mut self, r: ReferenceConfig) -> Self {
+        self.reference = r;
+        self
     }
 
     pub fn schedule(&self) -> &CommandSchedule {
@@ -349,7 +422,16 @@ impl Estimator {
         self.pose
     }
 
+    /// The target as the NMPC's reference: the camera's, shaped by [`ReferenceConfig`].
     pub fn target(&self) -> Option<TargetEstimate> {
+        self.target.map(|t| TargetEstimate {
+            target: self.reference.apply(&t.target),
+            ..t
+        })
+    }
+
+    /// The camera's target estimate as it came.
+    pub fn raw_target(&self) -> Option<TargetEstimate> {
         self.target
     }
 
@@ -418,5 +500,77 @@ impl Estimator {
         xi[2] = p.theta_rad;
         self.observer.write_agent_state(&mut xi);
         Some(xi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(theta_rad: f64, v_mps: f64, omega_radps: f64) -> TargetState {
+        TargetState {
+            x_m: 1.0,
+            y_m: -2.0,
+            theta_rad,
+            v_mps,
+            omega_radps,
+        }
+    }
+
+    #[test]
+    fn the_default_reference_is_the_camera_estimate() {
+        let t = target(0.3, 0.01, 2.0);
+        assert_eq!(ReferenceConfig::default().apply(&t), t);
+    }
+
+    /// A target on a circle at rate ω seen through a lag τ: θ̃ = θ(t − τ), so θ̃ + ω τ is the
+    /// heading now; the advance is clamped, and a slow target keeps its heading with ω = 0.
+    #[test]
+    fn the_reference_makes_up_the_lag_and_drops_a_slow_targets_turn_rate() {
+        let r = ReferenceConfig {
+            min_speed_mps: 0.1,
+            heading_lag_s: 0.45,
+            max_heading_advance_rad: 0.5,
+        };
+        let (omega, tau, t_now) = (0.3, 0.45, 7.0);
+        let seen = target(omega * (t_now - tau), 0.2, omega);
+        let got = r.apply(&seen);
+        assert!((got.theta_rad - omega * t_now).abs() < 1e-12);
+        assert_eq!((got.x_m, got.y_m, got.v_mps), (1.0, -2.0, 0.2));
+        assert_eq!(got.omega_radps, omega);
+        // 3 rad/s × 0.45 s = 1.35 rad: clamped to 0.5 either way.
+        assert!((r.apply(&target(0.0, 0.2, 3.0)).theta_rad - 0.5).abs() < 1e-12);
+        assert!((r.apply(&target(0.0, 0.2, -3.0)).theta_rad + 0.5).abs() < 1e-12);
+        let slow = r.apply(&target(1.2, 0.05, 0.8));
+        assert_eq!((slow.theta_rad, slow.omega_radps), (1.2, 0.0));
+        let bad = ReferenceConfig {
+            heading_lag_s: -1.0,
+            ..r
+        };
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn the_estimator_hands_out_the_shaped_target_and_keeps_the_raw_one() {
+        let r = ReferenceConfig {
+            min_speed_mps: 0.1,
+            heading_lag_s: 0.5,
+            max_heading_advance_rad: 1.0,
+        };
+        let mut est = Estimator::new(&DdrParams::thesis(), &ObserverConfig::default())
+            .unwrap()
+            .with_reference(r);
+        assert!(est.target().is_none());
+        let raw = target(0.2, 0.3, 0.4);
+        est.set_target(TargetEstimate {
+            stamp_ns: 5,
+            target: raw,
+            valid: true,
+        })
+        .unwrap();
+        assert_eq!(est.raw_target().unwrap().target, raw);
+        let shaped = est.target().unwrap();
+        assert_eq!(shaped.stamp_ns, 5);
+        assert!((shaped.target.theta_rad - 0.4).abs() < 1e-12);
     }
 }

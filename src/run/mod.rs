@@ -26,7 +26,7 @@ pub struct ChaseArgs {
     #[arg(long, env = "ATOC_CONFIG")]
     pub config: Option<PathBuf>,
     /// Scenario: a built-in name (thesis, hover_line, figure_eight, random_waypoints,
-    /// arc_spiral) or a scenario TOML file.
+    /// arc_spiral, waypoint_dwells, sharp_corners, spinning_yaw) or a scenario TOML file.
     #[arg(long)]
     pub scenario: Option<String>,
     /// Simulated duration [s] (default: the scenario's).

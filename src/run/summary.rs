@@ -5,7 +5,7 @@ use std::fmt::Write;
 
 use atoc_agent::AgentReport;
 use atoc_compute_node::service::NodeReport;
-use atoc_world_sim::{ChaseScore, WorldReport};
+use atoc_world_sim::{ChaseScore, LandingScore, WorldReport};
 use serde::Serialize;
 
 use super::config::RunConfig;
@@ -25,6 +25,11 @@ pub struct RunSummary {
     /// Heading alignment modulo π after the transient, RMS [rad].
     pub heading_error_rms_rad: f64,
     pub transient_s: f64,
+    /// The largest horizontal offset quadrotor–robot centre at touchdown (the end of the
+    /// descent), over the robots [m]; `null` when the run ended before it.
+    pub landing_offset_max_m: f64,
+    /// The largest relative speed quadrotor–robot at touchdown, over the robots [m/s].
+    pub landing_relative_speed_max_mps: f64,
     /// Periods whose command was late: at the world (lockstep timeout) plus at the agents
     /// (solution ready after the next tick).
     pub missed_deadlines: u64,
@@ -40,6 +45,8 @@ pub struct RunSummary {
     pub wall_ms_per_period: f64,
     /// Per robot (world-sim's scores).
     pub scores: BTreeMap<String, ChaseScore>,
+    /// Per robot, the chase at touchdown (world-sim's `landing`).
+    pub landing: BTreeMap<String, LandingScore>,
     pub agents: Vec<AgentReport>,
     pub world: WorldReport,
     pub compute_node: NodeReport,
@@ -71,6 +78,8 @@ impl RunSummary {
             position_error_max_m: world.position_error_max_m(),
             heading_error_rms_rad: world.heading_error_rms_rad(),
             transient_s: cfg.world_sim.score.transient_s,
+            landing_offset_max_m: world.landing_offset_max_m(),
+            landing_relative_speed_max_mps: world.landing_relative_speed_max_mps(),
             missed_deadlines: world.missed_deadlines_total + sum(|a| a.missed_deadlines),
             steps: world.steps,
             remote_solves: sum(|a| a.remote_fresh),
@@ -82,6 +91,7 @@ impl RunSummary {
             sim_time_s: world.sim_time_s,
             wall_ms_per_period: wall_time_s * 1e3 / periods,
             scores: world.scores.clone(),
+            landing: world.landing.clone(),
             agents,
             world,
             compute_node,
@@ -122,6 +132,19 @@ impl RunSummary {
             "  heading error RMS   {:>10.4} rad (mod pi)",
             self.heading_error_rms_rad
         );
+        if self.landing.is_empty() {
+            let _ = writeln!(
+                s,
+                "  landing             not reached (the run ended before the descent did)"
+            );
+        }
+        for (robot, l) in &self.landing {
+            let _ = writeln!(
+                s,
+                "  landing {robot:<11} {:>10.4} m offset, relative speed {:.4} m/s (at {:.2} s)",
+                l.offset_m, l.relative_speed_mps, l.t_s
+            );
+        }
         let _ = writeln!(s, "  steps               {:>10}", self.steps);
         let _ = writeln!(s, "  missed deadlines    {:>10}", self.missed_deadlines);
         let _ = writeln!(

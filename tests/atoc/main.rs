@@ -14,5 +14,6 @@ mod processes;
 mod python;
 mod rest;
 mod run;
+mod scenarios;
 mod security;
 mod train;

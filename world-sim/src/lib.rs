@@ -52,7 +52,7 @@ pub use error::{ScenarioError, WorldError};
 pub use quad_params::{PositionYawGains, QuadParams, QuadrotorConfig};
 pub use quadrotor::{ControlOutput, QuadState, Quadrotor};
 pub use scenario::{Scenario, ScenarioSpec};
-pub use score::{ChaseMetrics, ChaseScore, ScoreConfig};
+pub use score::{ChaseMetrics, ChaseScore, LandingScore, ScoreConfig};
 pub use service::{ServiceError, WorldReport, WorldSimConfig, WorldSimOverrides};
 pub use trajectory::{RefSample, Trajectory};
 pub use world::{UavTruth, UgvTruth, World};

@@ -2,6 +2,18 @@
 //! and the robot, and heading alignment modulo π (Problem 5.1.1: 5.1.5a, 5.1.5b). world-sim
 //! scores every truth sample it publishes, so a chase is scored the same way in one process,
 //! across processes and in containers.
+//!
+//! # The landing
+//! The chase exists so that the quadrotor can land on the robot. Every scenario ends with its
+//! descent (`[descent]` of the scenario format): the reference holds its final ground point
+//! and lowers the quadrotor to `descent.altitude_m` (the robot's landing deck) over
+//! `descent.duration_s`. *Touchdown* is the instant that descent ends, `t_td` =
+//! [`crate::Scenario::touchdown_s`], the scenario's end. [`LandingProbe`] takes the first
+//! truth sample at or after `t_td` and scores it ([`LandingScore`]): the horizontal offset
+//! between the quadrotor and the robot's centre, and their relative velocity (the
+//! quadrotor's world velocity minus the robot's planar one, `v [cos θ, sin θ, 0]` with
+//! `v = r (ω_r + ω_l) / 2`, 3.1.6). A run that ends before `t_td` (a shorter `duration_s`, a
+//! shutdown) has no landing score.
 
 use serde::{Deserialize, Serialize};
 
@@ -125,6 +137,96 @@ impl ChaseMetrics {
     }
 }
 
+/// The chase at touchdown (module docs).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LandingScore {
+    /// Time of the truth sample scored (the first at or after touchdown) \[s\].
+    pub t_s: f64,
+    /// Horizontal distance between the quadrotor and the robot's centre \[m\].
+    pub offset_m: f64,
+    /// `|v_uav − v_ugv|`, all three axes (the robot's vertical velocity is 0) \[m/s\].
+    pub relative_speed_mps: f64,
+    /// `|v_uav,xy − v_ugv|` \[m/s\].
+    pub horizontal_relative_speed_mps: f64,
+    /// The quadrotor's altitude then \[m\].
+    pub uav_altitude_m: f64,
+}
+
+/// One instant of the truth for [`LandingProbe`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandingSample {
+    pub t_s: f64,
+    pub uav_position_m: [f64; 3],
+    pub uav_velocity_mps: [f64; 3],
+    pub ugv_xy_m: [f64; 2],
+    /// The robot's planar world velocity \[m/s\].
+    pub ugv_velocity_mps: [f64; 2],
+}
+
+impl LandingSample {
+    /// The score of this instant.
+    pub fn score(&self) -> LandingScore {
+        let (p, v) = (self.uav_position_m, self.uav_velocity_mps);
+        let dvx = v[0] - self.ugv_velocity_mps[0];
+        let dvy = v[1] - self.ugv_velocity_mps[1];
+        let horizontal = dvx.hypot(dvy);
+        LandingScore {
+            t_s: self.t_s,
+            offset_m: (p[0] - self.ugv_xy_m[0]).hypot(p[1] - self.ugv_xy_m[1]),
+            relative_speed_mps: horizontal.hypot(v[2]),
+            horizontal_relative_speed_mps: horizontal,
+            uav_altitude_m: p[2],
+        }
+    }
+}
+
+/// Keeps the first sample at or after touchdown (module docs).
+#[derive(Debug, Clone)]
+pub struct LandingProbe {
+    touchdown_s: f64,
+    score: Option<LandingScore>,
+}
+
+/// Slack on the touchdown time: samples are stamped in whole nanoseconds.
+const TOUCHDOWN_SLACK_S: f64 = 1e-9;
+
+impl LandingProbe {
+    pub fn new(touchdown_s: f64) -> Self {
+        Self {
+            touchdown_s,
+            score: None,
+        }
+    }
+
+    pub fn touchdown_s(&self) -> f64 {
+        self.touchdown_s
+    }
+
+    /// Offers one sample; the first finite one at or after touchdown is kept.
+    pub fn add(&mut self, s: &LandingSample) {
+        if self.score.is_some() || s.t_s < self.touchdown_s - TOUCHDOWN_SLACK_S {
+            return;
+        }
+        let finite = s
+            .uav_position_m
+            .iter()
+            .chain(&s.uav_velocity_mps)
+            .chain(&s.ugv_xy_m)
+            .chain(&s.ugv_velocity_mps)
+            .chain([&s.t_s])
+            .all(|v| v.is_finite());
+        if finite {
+            self.score = Some(s.score());
+        }
+    }
+
+    /// `None` until touchdown was reached.
+    pub fn score(&self) -> Option<LandingScore> {
+        self.score
+    }
+}
+
 /// The RMS over all samples of several RMS figures, each `(rms, samples)`; NaN with none.
 pub fn pooled_rms<'a>(
     scores: impl IntoIterator<Item = &'a ChaseScore>,
@@ -186,6 +288,74 @@ mod tests {
         let back: ChaseScore = serde_json::from_str(&text).unwrap();
         assert!(back.position_error_rms_m.is_nan() && back.heading_error_rms_rad.is_nan());
         assert_eq!(back.samples, 0);
+    }
+
+    /// A synthetic run with a known answer: the quadrotor descends along a circle of radius
+    /// ρ at angular rate Ω around the origin, the robot drives straight along x at speed u
+    /// from x₀. At touchdown T the offset and the relative velocity follow in closed form.
+    #[test]
+    fn landing_is_scored_at_the_first_sample_after_touchdown() {
+        let (rho, om, u, x0, vz) = (0.05, 0.4, 0.03, -0.2, -0.1);
+        let touchdown = 7.3;
+        let uav = |t: f64| {
+            let (s, c) = (om * t).sin_cos();
+            (
+                [rho * c, rho * s, 1.0 + vz * t],
+                [-rho * om * s, rho * om * c, vz],
+            )
+        };
+        let mut probe = LandingProbe::new(touchdown);
+        let dt = 0.01;
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            let (p, v) = uav(t);
+            probe.add(&LandingSample {
+                t_s: t,
+                uav_position_m: p,
+                uav_velocity_mps: v,
+                ugv_xy_m: [x0 + u * t, 0.0],
+                ugv_velocity_mps: [u, 0.0],
+            });
+            if t < touchdown - 1e-6 {
+                assert!(probe.score().is_none(), "scored before touchdown at {t}");
+            }
+        }
+        let got = probe.score().expect("touchdown reached");
+        // The sample grid hits 7.3 (up to rounding), so that is the instant scored.
+        let t = got.t_s;
+        assert!((t - touchdown).abs() < 1e-9, "{t}");
+        let (c, s) = ((om * t).cos(), (om * t).sin());
+        let (dx, dy) = (rho * c - (x0 + u * t), rho * s);
+        assert!((got.offset_m - dx.hypot(dy)).abs() < 1e-12);
+        let (dvx, dvy) = (-rho * om * s - u, rho * om * c);
+        assert!((got.horizontal_relative_speed_mps - dvx.hypot(dvy)).abs() < 1e-12);
+        let full = (dvx * dvx + dvy * dvy + vz * vz).sqrt();
+        assert!((got.relative_speed_mps - full).abs() < 1e-12);
+        assert!((got.uav_altitude_m - (1.0 + vz * t)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_run_that_stops_early_or_diverges_has_no_landing() {
+        let sample = |t_s: f64, x: f64| LandingSample {
+            t_s,
+            uav_position_m: [x, 0.0, 0.3],
+            uav_velocity_mps: [0.0; 3],
+            ugv_xy_m: [0.0, 0.0],
+            ugv_velocity_mps: [0.0, 0.0],
+        };
+        let mut probe = LandingProbe::new(10.0);
+        probe.add(&sample(9.99, 0.5));
+        assert!(probe.score().is_none());
+        // A non-finite sample is skipped, the next finite one counts.
+        probe.add(&sample(10.0, f64::NAN));
+        assert!(probe.score().is_none());
+        probe.add(&sample(10.01, 0.02));
+        probe.add(&sample(10.02, 0.5));
+        let s = probe.score().unwrap();
+        assert_eq!(s.t_s, 10.01);
+        assert!((s.offset_m - 0.02).abs() < 1e-15 && s.relative_speed_mps == 0.0);
+        let back: LandingScore = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
     }
 
     #[test]

@@ -109,7 +109,9 @@ impl AgentCore {
             })?;
         let model = DdrModel::new(cfg.ddr).map_err(AgentError::Model)?;
         let solver = NmpcSolver::new(model.clone(), cfg.nmpc).map_err(AgentError::Nmpc)?;
-        let est = Estimator::new(&cfg.ddr, &cfg.observer).map_err(AgentError::Observer)?;
+        let est = Estimator::new(&cfg.ddr, &cfg.observer)
+            .map_err(AgentError::Observer)?
+            .with_reference(cfg.reference);
         let mut tally = Tally::default();
         tally.report.robot = robot.to_string();
         Ok(Self {

@@ -2,7 +2,8 @@
 //!
 //! # Timeline
 //! `[0, T_takeoff)` climb; then each segment for its duration (random_waypoints: the sum of
-//! its legs and dwells); then the descent; then the reference holds still. The ground path is
+//! its legs and dwells); then the descent, which ends at touchdown (the scenario's end, when
+//! the landing is scored: [`crate::score`]); then the reference holds still. The ground path is
 //! assembled from the segments and blended at every junction (see [`crate::trajectory`]), so
 //! speeds that do not match at a junction, or a `heading_rad` that turns a corner, are
 //! smoothed over `blend_s`. Each segment starts where the previous one nominally ends.

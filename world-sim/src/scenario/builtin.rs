@@ -1,4 +1,13 @@
 //! Scenarios embedded in the binary, so `--scenario thesis` works without files.
+//!
+//! - `thesis`: lines and arcs with growing speed at fixed v/ω (8.2, Fig. 8.1), about 60 s.
+//! - `hover_line`: hover, straight lines with one blended corner, hover.
+//! - `figure_eight`: one 2.4 m × 1 m figure-eight with a swinging (sine) yaw.
+//! - `random_waypoints`: five seeded rest-to-rest legs, 1 s dwells, a slowly spinning yaw.
+//! - `arc_spiral`: tight arcs whose speed keeps growing (the hardest case of 8.2).
+//! - `waypoint_dwells`: eight seeded rest-to-rest legs with a 3 s dwell at each waypoint.
+//! - `sharp_corners`: a zig-zag with 90° and 135° corners taken at 0.04 m/s.
+//! - `spinning_yaw`: the thesis path with the yaw spinning at 1 rad/s.
 
 /// `(name, TOML)` of every shipped scenario (the files in `world-sim/scenarios/`).
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -18,6 +27,18 @@ pub const BUILTIN: &[(&str, &str)] = &[
     (
         "arc_spiral",
         include_str!("../../scenarios/arc_spiral.toml"),
+    ),
+    (
+        "waypoint_dwells",
+        include_str!("../../scenarios/waypoint_dwells.toml"),
+    ),
+    (
+        "sharp_corners",
+        include_str!("../../scenarios/sharp_corners.toml"),
+    ),
+    (
+        "spinning_yaw",
+        include_str!("../../scenarios/spinning_yaw.toml"),
     ),
 ];
 

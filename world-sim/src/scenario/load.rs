@@ -66,6 +66,11 @@ impl Scenario {
     pub fn duration_s(&self) -> f64 {
         self.trajectory.end_s()
     }
+    /// Touchdown \[s\]: the end of the descent, when the landing is scored
+    /// ([`crate::score`]'s module docs); the scenario's end.
+    pub fn touchdown_s(&self) -> f64 {
+        self.trajectory.end_s()
+    }
     /// Peak ground speeds found by the check.
     pub fn actuation(&self) -> &ActuationReport {
         &self.actuation

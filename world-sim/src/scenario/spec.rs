@@ -51,9 +51,9 @@
 //! half_extent_m = 1.5           # dwell_s (0) pause at each waypoint, seed (scenario
 //! speed_max_mps = 0.2           # seed); legs last max(35/16 · L / speed_max, 1 s)
 //!
-//! [descent]                     # required: descend at the final xy
-//! altitude_m = 0.3
-//! duration_s = 4.0
+//! [descent]                     # required: the landing phase, last in every scenario:
+//! altitude_m = 0.3              # descend at the final xy to the robot's deck; it ends at
+//! duration_s = 4.0              # touchdown, when the landing is scored (crate::score)
 //! ```
 //! Every segment also takes an optional `name` used in messages. Unknown fields are errors.
 

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use atoc_protocol::ClockMode;
 
-use crate::score::ChaseScore;
+use crate::score::{ChaseScore, LandingScore};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -41,6 +41,10 @@ pub struct WorldReport {
     /// The chase per robot, from every truth sample after the transient (`[score]`).
     #[serde(default)]
     pub scores: BTreeMap<String, ChaseScore>,
+    /// Per robot, the chase at touchdown (the end of the descent, [`crate::score`]); a robot
+    /// is missing when the run ended before it.
+    #[serde(default)]
+    pub landing: BTreeMap<String, LandingScore>,
     /// Times each robot's command watchdog stopped its wheels.
     #[serde(default)]
     pub watchdog_stops: BTreeMap<String, u64>,
@@ -72,6 +76,16 @@ impl WorldReport {
         })
     }
 
+    /// The largest landing offset of any robot \[m\] (NaN when none landed).
+    pub fn landing_offset_max_m(&self) -> f64 {
+        max_or_nan(self.landing.values().map(|l| l.offset_m))
+    }
+
+    /// The largest relative speed at touchdown of any robot \[m/s\] (NaN when none landed).
+    pub fn landing_relative_speed_max_mps(&self) -> f64 {
+        max_or_nan(self.landing.values().map(|l| l.relative_speed_mps))
+    }
+
     /// The largest position error of any robot \[m\].
     pub fn position_error_max_m(&self) -> f64 {
         self.scores
@@ -79,4 +93,8 @@ impl WorldReport {
             .map(|s| s.position_error_max_m)
             .fold(0.0, f64::max)
     }
+}
+
+fn max_or_nan(values: impl Iterator<Item = f64>) -> f64 {
+    values.fold(f64::NAN, f64::max)
 }

@@ -20,7 +20,7 @@ use super::shutdown::shutdown_requested;
 use super::watchdog::Watchdog;
 use crate::config::{RobotConfig, WorldConfig};
 use crate::scenario::{Scenario, load_scenario};
-use crate::score::{ChaseMetrics, ChaseScore};
+use crate::score::{ChaseMetrics, ChaseScore, LandingProbe, LandingSample, LandingScore};
 use crate::world::World;
 use atoc_control::time::{ns_to_s, s_to_ns};
 
@@ -114,12 +114,14 @@ pub async fn run_with_scenario(
             peers.agents.iter().cloned().collect()
         }
     };
+    let touchdown_s = scenario.touchdown_s();
     let world = World::new(world_cfg, scenario)?;
     let publishers = Publishers::declare(&bus, &robots).await?;
 
     let mut sim = Sim {
         missed: vec![0; robots.len()],
         scores: vec![ChaseMetrics::from_config(&cfg.score); robots.len()],
+        landing: vec![LandingProbe::new(touchdown_s); robots.len()],
         watchdog: Watchdog::new(robots.len(), s_to_ns(cfg.command_timeout_s)),
         progress_every_ns: s_to_ns(cfg.progress_every_s),
         gate: CommandGate::new(bus.keys().clone(), robots),
@@ -163,6 +165,7 @@ pub async fn run_with_scenario(
         interrupted,
         agents_on_other_worlds: peers.agents_elsewhere,
         scores: sim.scores_by_robot(),
+        landing: sim.landing_by_robot(),
         watchdog_stops: sim.per_robot(&sim.watchdog.stops),
         refusals: bus.stats().refusals.counts(),
         queue_dropped: bus.stats().inbox_dropped(),
@@ -171,6 +174,7 @@ pub async fn run_with_scenario(
     tracing::info!(
         steps = report.steps,
         position_rms_m = report.position_error_rms_m(),
+        landing_offset_max_m = report.landing_offset_max_m(),
         sim_time_s = report.sim_time_s,
         wall_time_s = report.wall_time_s,
         missed = report.missed_deadlines_total,
@@ -196,6 +200,7 @@ struct Sim {
     start: Instant,
     missed: Vec<u64>,
     scores: Vec<ChaseMetrics>,
+    landing: Vec<LandingProbe>,
     watchdog: Watchdog,
     progress_every_ns: u64,
     rejected: u64,
@@ -339,6 +344,20 @@ impl Sim {
                 [g.state[0], g.state[1], g.state[2]],
             );
         }
+        for (i, (probe, g)) in self.landing.iter_mut().zip(&ugvs).enumerate() {
+            let Some(robot) = self.world.robot(i) else {
+                continue;
+            };
+            let speed = robot.model().body_speeds(&robot.state())[0];
+            let (sn, cs) = g.state[2].sin_cos();
+            probe.add(&LandingSample {
+                t_s,
+                uav_position_m: p,
+                uav_velocity_mps: v,
+                ugv_xy_m: [g.state[0], g.state[1]],
+                ugv_velocity_mps: [speed * cs, speed * sn],
+            });
+        }
         self.publishers.truth(&uav, &ugvs).await?;
         self.truth_samples += 1;
         Ok(())
@@ -356,6 +375,15 @@ impl Sim {
     fn scores_by_robot(&self) -> BTreeMap<String, ChaseScore> {
         let scores: Vec<ChaseScore> = self.scores.iter().map(ChaseMetrics::score).collect();
         self.per_robot(&scores)
+    }
+
+    fn landing_by_robot(&self) -> BTreeMap<String, LandingScore> {
+        self.gate
+            .robots()
+            .iter()
+            .zip(&self.landing)
+            .filter_map(|(r, p)| Some((r.to_string(), p.score()?)))
+            .collect()
     }
 
     /// Every `progress_every_s` of simulated time: the chase so far, at info.
