@@ -20,9 +20,9 @@ use crate::run::{self, ChaseArgs, RunArgs, RunSummary};
 
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
-    /// Model file from `atoc train`.
-    #[arg(long, default_value = "atoc-train/allocator-model.json")]
-    pub model: PathBuf,
+    /// Model file from `atoc train`, or `builtin` (the shipped model of the CPU profile).
+    #[arg(long, default_value = "builtin")]
+    pub model: String,
     #[command(flatten)]
     pub chase: ChaseArgs,
     /// Also run with the oracle's choices applied.
@@ -101,20 +101,20 @@ pub struct Evaluation {
 }
 
 pub fn run(args: &EvaluateArgs) -> Result<()> {
-    let bytes =
-        std::fs::read(&args.model).with_context(|| format!("reading {}", args.model.display()))?;
+    let mut base = run::resolve_config(&RunArgs {
+        chase: args.chase.clone(),
+        ..RunArgs::default()
+    })?;
+    base.agent.policy.allocator.model = args.model.clone();
+    let bytes = atoc_agent::policy::model_bytes(&base.agent)?;
     let model = AllocatorModel::from_bytes(&bytes)
-        .with_context(|| format!("{} (make one with `atoc train`)", args.model.display()))?;
+        .with_context(|| format!("{} (make one with `atoc train`)", args.model))?;
     let n_max = *model
         .meta
         .horizons
         .iter()
         .max()
         .context("model without horizons")?;
-    let base = run::resolve_config(&RunArgs {
-        chase: args.chase.clone(),
-        ..RunArgs::default()
-    })?;
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;
     let chase = |name: &str, cfg: crate::run::RunConfig| -> Result<Leg> {
         tracing::info!(leg = name, "chase");
@@ -133,7 +133,6 @@ pub fn run(args: &EvaluateArgs) -> Result<()> {
 
     let mut alloc = base.clone();
     alloc.agent.policy.kind = PolicyKind::Allocator;
-    alloc.agent.policy.allocator.model = args.model.display().to_string();
     alloc.agent.policy.allocator.audit = true;
     alloc.agent.policy.allocator.apply = AllocatorApply::Allocator;
     legs.push(chase("allocator", alloc.clone())?);

@@ -60,6 +60,7 @@ impl AgentConfig {
         let (mut cfg, _world): (Self, _) =
             args.load_service_config("agent", atoc_bus::system::AGENT)?;
         overrides.apply(&mut cfg);
+        cfg.apply_cpu_profile()?;
         cfg.validate()?;
         Ok(cfg)
     }

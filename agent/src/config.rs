@@ -7,6 +7,7 @@ use atoc_nmpc::NmpcConfig;
 use atoc_protocol::{ClockMode, Horizon, Id};
 use serde::{Deserialize, Serialize};
 
+use crate::delay::{CpuProfile, LinkDelay};
 use crate::error::ConfigError;
 
 /// Where the policy plans the NMPC solve.
@@ -227,12 +228,17 @@ pub struct AgentConfig {
     /// Onboard solve time = measured × `cpu_factor` (default 1.0: this machine stands for the
     /// robot's processor; a small onboard CPU is slower by this factor).
     pub cpu_factor: f64,
+    /// A named onboard processor (`pi4`, `slow-sbc`: [`CpuProfile`]); sets `cpu_factor`, which
+    /// must then be left out (or equal).
+    pub cpu_profile: Option<CpuProfile>,
     pub timing: TimingMode,
     pub modeled: ModeledTiming,
     /// Time kept free before the period's deadline \[s\] (onboard time, i.e. after
     /// `cpu_factor`): an onboard solve's budget is `ts_s` minus the time already lost (a
     /// remote attempt) minus this (docs/deadlines.md). Default 2 ms, 5 % of T_s.
     pub deadline_margin_s: f64,
+    /// Extra round-trip delay injected on remote requests (default none: [`LinkDelay`]).
+    pub link_delay: LinkDelay,
     /// Lockstep: longest wall wait on a tick for the camera estimates stamped t_k \[s\].
     pub camera_wait_s: f64,
     /// Period of the live compute-node refresh (liveliness query) \[s\] (wall).
@@ -268,9 +274,11 @@ impl Default for AgentConfig {
             policy: PolicyConfig::default(),
             remote_deadline_s: 0.02,
             cpu_factor: 1.0,
+            cpu_profile: None,
             timing: TimingMode::Measured,
             modeled: ModeledTiming::default(),
             deadline_margin_s: 0.002,
+            link_delay: LinkDelay::default(),
             camera_wait_s: 0.5,
             node_refresh_s: 0.5,
             delay_smoothing: 0.2,
@@ -288,9 +296,30 @@ impl Default for AgentConfig {
 impl AgentConfig {
     /// Parses and validates a TOML document.
     pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
-        let cfg: Self = atoc_bus::parse_toml(s).map_err(ConfigError::Toml)?;
+        let mut cfg: Self = atoc_bus::parse_toml(s).map_err(ConfigError::Toml)?;
+        cfg.apply_cpu_profile()?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Sets `cpu_factor` from `cpu_profile`; a `cpu_factor` other than its default 1 that
+    /// disagrees with the profile is refused (the two name one processor).
+    pub fn apply_cpu_profile(&mut self) -> Result<(), ConfigError> {
+        if let Some(p) = self.cpu_profile {
+            if self.cpu_factor != 1.0 && self.cpu_factor != p.cpu_factor() {
+                return Err(ConfigError::Invalid {
+                    field: "cpu_factor",
+                    reason: format!(
+                        "{} but cpu_profile {} stands for {}: set one of them",
+                        self.cpu_factor,
+                        p.name(),
+                        p.cpu_factor()
+                    ),
+                });
+            }
+            self.cpu_factor = p.cpu_factor();
+        }
+        Ok(())
     }
 
     pub fn robot_id(&self) -> Result<Id, ConfigError> {
@@ -338,6 +367,20 @@ impl AgentConfig {
                 ),
             });
         }
+        if let Some(p) = self.cpu_profile
+            && self.cpu_factor != p.cpu_factor()
+        {
+            return Err(ConfigError::Invalid {
+                field: "cpu_factor",
+                reason: format!(
+                    "{} but cpu_profile {} stands for {}: set one of them",
+                    self.cpu_factor,
+                    p.name(),
+                    p.cpu_factor()
+                ),
+            });
+        }
+        self.link_delay.validate()?;
         positive("camera_wait_s", self.camera_wait_s)?;
         positive("node_refresh_s", self.node_refresh_s)?;
         positive("camera_max_age_s", self.camera_max_age_s)?;

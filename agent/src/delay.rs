@@ -15,16 +15,28 @@
 //! remote) and horizon, `d̂ ← (1 − α) d̂ + α d`, α = `delay_smoothing`; before the first
 //! sample it is the [`crate::ModeledTiming`] prediction at `nominal_iterations`. It is capped
 //! below T_s: a command that would apply after the next tick is not applied at all.
+//!
+//! **Per-node links.** The allocator places a solve from the measured round trip to each live
+//! node: [`DelayEstimator::record_link`] folds every reply's transport (round trip − the node's
+//! solve; a request not back by its deadline counts as the time waited) into an EWMA per node,
+//! and [`DelayEstimator::best_link_s`] gives the fastest live one.
+//!
+//! **Injected link delay** ([`LinkDelay`]): an extra round-trip delay on every remote request,
+//! a step schedule in simulated time. Measured timing waits it for real in the remote client
+//! ([`crate::remote::request`]); modeled timing adds it to the modeled transport.
 
 use std::collections::HashMap;
+use std::hash::Hash;
 
 use atoc_control::time::{ns_to_s, s_to_ns};
 use atoc_control::{DdrModel, DdrState, ModelError, WheelInput, unicycle};
 use atoc_nmpc::TargetState;
-use atoc_protocol::Horizon;
+use atoc_protocol::{Horizon, Id};
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{AgentConfig, ModeledTiming, TimingMode};
+use crate::error::ConfigError;
 use crate::estimate::{CommandSchedule, TargetEstimate};
 
 /// Running delay estimates per horizon, onboard and remote. Remote delays are pooled over
@@ -37,6 +49,9 @@ pub struct DelayEstimator {
     ts_s: f64,
     onboard: HashMap<Horizon, f64>,
     remote: HashMap<Horizon, f64>,
+    /// Transport (round trip − node solve) per node \[s\].
+    links: HashMap<Id, f64>,
+    live: Vec<Id>,
 }
 
 impl DelayEstimator {
@@ -48,7 +63,46 @@ impl DelayEstimator {
             ts_s: cfg.ts_s,
             onboard: HashMap::new(),
             remote: HashMap::new(),
+            links: HashMap::new(),
+            live: Vec::new(),
         }
+    }
+
+    /// The compute nodes alive now (the candidates of [`Self::best_link_s`]).
+    pub fn set_live(&mut self, ids: &[Id]) {
+        self.live.clear();
+        self.live.extend_from_slice(ids);
+    }
+
+    /// Folds in one transport time to `node` (round trip − node solve, or the time waited for
+    /// a reply that did not come) \[s\].
+    pub fn record_link(&mut self, node: &Id, transport_s: f64) {
+        fold(&mut self.links, self.alpha, node.clone(), transport_s);
+    }
+
+    /// The running transport estimate of `node`; before any sample, the modeled transport.
+    pub fn link_s(&self, node: &Id) -> f64 {
+        self.links
+            .get(node)
+            .copied()
+            .unwrap_or(self.modeled.transport_s)
+    }
+
+    /// The transport before any sample (the modeled one) \[s\].
+    pub fn link_prior_s(&self) -> f64 {
+        self.modeled.transport_s
+    }
+
+    /// The fastest live node's transport estimate; `None` without a live node.
+    pub fn best_link_s(&self) -> Option<f64> {
+        self.live.iter().map(|id| self.link_s(id)).reduce(f64::min)
+    }
+
+    /// The live node with the smallest transport estimate (ties: the first in `live` order).
+    pub fn fastest_live(&self) -> Option<&Id> {
+        self.live
+            .iter()
+            .min_by(|a, b| self.link_s(a).total_cmp(&self.link_s(b)))
     }
 
     /// The onboard prior before any sample: the modeled time at the nominal iteration count.
@@ -102,12 +156,12 @@ impl DelayEstimator {
 
 /// `d̂ ← (1 − α) d̂ + α d`; the first sample is taken as is, a non-finite or negative one is
 /// ignored.
-fn fold(means: &mut HashMap<Horizon, f64>, alpha: f64, horizon: Horizon, delay_s: f64) {
+fn fold<K: Hash + Eq>(means: &mut HashMap<K, f64>, alpha: f64, key: K, delay_s: f64) {
     if !(delay_s.is_finite() && delay_s >= 0.0) {
         return;
     }
     means
-        .entry(horizon)
+        .entry(key)
         .and_modify(|m| *m = (1.0 - alpha) * *m + alpha * delay_s)
         .or_insert(delay_s);
 }
@@ -118,6 +172,9 @@ pub struct TimingModel {
     pub mode: TimingMode,
     pub cpu_factor: f64,
     pub modeled: ModeledTiming,
+    /// The injected link delay in force this period ([`LinkDelay`]) \[s\]: modeled timing adds
+    /// it to the transport (measured timing has waited it for real).
+    pub link_extra_s: f64,
 }
 
 impl TimingModel {
@@ -126,6 +183,7 @@ impl TimingModel {
             mode: cfg.timing,
             cpu_factor: cfg.cpu_factor,
             modeled: cfg.modeled,
+            link_extra_s: 0.0,
         }
     }
 
@@ -158,7 +216,9 @@ impl TimingModel {
         match self.mode {
             TimingMode::Measured => round_trip_s.max(reported_s).max(0.0),
             TimingMode::Modeled => {
-                self.modeled.solve_s(horizon, iterations) + self.modeled.transport_s
+                self.modeled.solve_s(horizon, iterations)
+                    + self.modeled.transport_s
+                    + self.link_extra_s
             }
         }
     }
@@ -171,6 +231,104 @@ impl TimingModel {
             TimingMode::Measured => waited_s.max(0.0),
             TimingMode::Modeled if answered => self.modeled.transport_s,
             TimingMode::Modeled => deadline_s,
+        }
+    }
+}
+
+/// An injected round-trip delay on remote requests (see the module docs): `schedule` is a
+/// list of `[from_s, extra_s]` steps in simulated time, ascending; before the first step it
+/// is 0. `schedule = [[0, 0], [30, 0.03]]`: a fast link that slows by 30 ms at t = 30 s.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkDelay {
+    pub schedule: Vec<[f64; 2]>,
+}
+
+impl LinkDelay {
+    /// Finite, non-negative, `from_s` strictly ascending.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |reason: String| ConfigError::Invalid {
+            field: "link_delay.schedule",
+            reason,
+        };
+        for (i, [from, extra]) in self.schedule.iter().enumerate() {
+            if !(from.is_finite() && *from >= 0.0 && extra.is_finite() && *extra >= 0.0) {
+                return Err(bad(format!(
+                    "step {i}: [{from}, {extra}] (need finite values ≥ 0)"
+                )));
+            }
+            if i > 0 && *from <= self.schedule[i - 1][0] {
+                return Err(bad(format!(
+                    "step {i}: from_s {from} not after the previous one"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The extra round-trip delay at simulated time `t_ns` \[s\].
+    pub fn extra_s_at(&self, t_ns: u64) -> f64 {
+        let t = ns_to_s(t_ns);
+        self.schedule
+            .iter()
+            .take_while(|[from, _]| *from <= t)
+            .last()
+            .map_or(0.0, |[_, extra]| *extra)
+    }
+}
+
+/// A named onboard processor: the `cpu_factor` it stands for (`[agent] cpu_profile`).
+///
+/// - `pi4` (5): a Raspberry-Pi-4-class core (Cortex-A72, 1.5 GHz) against this machine's x86
+///   core; an assumption, as `cpu_factor = 5` always was.
+/// - `slow-sbc` (60): a slow single-board or microcontroller-class core (a Pi Zero's ARM1176
+///   at 1 GHz, or a Cortex-M7 with a double-precision FPU), where even the N = 100 solve no
+///   longer fits half a period. The factor is set from solve times measured here so that the
+///   onboard N = 100 closed-loop solve takes more than T_s/2 = 20 ms: docs/allocator.md.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CpuProfile {
+    Pi4,
+    SlowSbc,
+}
+
+impl CpuProfile {
+    pub const fn cpu_factor(self) -> f64 {
+        match self {
+            CpuProfile::Pi4 => 5.0,
+            CpuProfile::SlowSbc => 60.0,
+        }
+    }
+
+    /// The allocator's offload penalty c_ext on this processor (7.2.1). `pi4`: Table 8.4's
+    /// 200, where the N_max solve fits half a period and a node is never worth it. `slow-sbc`:
+    /// 5, about the input term of a 0.7 rad/s error on one wheel: an offload pays when every
+    /// horizon that fits onboard loses more than that against N_max.
+    pub const fn c_ext(self) -> f64 {
+        match self {
+            CpuProfile::Pi4 => 200.0,
+            CpuProfile::SlowSbc => 5.0,
+        }
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            CpuProfile::Pi4 => "pi4",
+            CpuProfile::SlowSbc => "slow-sbc",
+        }
+    }
+}
+
+impl std::str::FromStr for CpuProfile {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        match s {
+            "pi4" => Ok(CpuProfile::Pi4),
+            "slow-sbc" => Ok(CpuProfile::SlowSbc),
+            _ => Err(ConfigError::Invalid {
+                field: "cpu_profile",
+                reason: format!("{s:?} is not pi4 or slow-sbc"),
+            }),
         }
     }
 }

@@ -45,7 +45,7 @@ pub use config::{
     AgentConfig, AllocatorApply, AllocatorConfig, ModeledTiming, PlacementMode, PolicyConfig,
     PolicyKind, TimingMode,
 };
-pub use delay::{DelayEstimator, TimingModel};
+pub use delay::{CpuProfile, DelayEstimator, LinkDelay, TimingModel};
 pub use error::{AgentError, ConfigError, InputError, ReplyError};
 pub use estimate::{CommandSchedule, Estimator};
 pub use policy::{

@@ -4,7 +4,9 @@
 //! the agent picks one: among the live nodes (liveliness tokens, refreshed periodically by the
 //! service) the least loaded by its last `compute/<node>/load`,
 //! `(busy_workers + queue_len) / workers`, ties and nodes without a load report served round
-//! robin. A missing reply is "no reply" (zenoh may drop a `get` before routes exist), never an
+//! robin; [`NodeDirectory::pick_fastest`] prefers a node with a free worker whose measured
+//! transport is clearly shorter (what the allocator's placement was priced with). A missing
+//! reply is "no reply" (zenoh may drop a `get` before routes exist), never an
 //! error that stops the agent.
 
 use std::collections::HashMap;
@@ -86,6 +88,24 @@ impl NodeDirectory {
     }
 }
 
+impl NodeDirectory {
+    /// [`Self::pick`], unless a live node with a free worker (load < 1 or unreported) has a
+    /// transport estimate `link_s` shorter by more than 10 %: then that one.
+    pub fn pick_fastest(&mut self, link_s: impl Fn(&Id) -> f64) -> Option<Id> {
+        let usual = self.pick()?;
+        let free = |id: &&Id| self.load_of(id).is_none_or(|l| l < 1.0);
+        let fastest = self
+            .live
+            .iter()
+            .filter(free)
+            .min_by(|a, b| link_s(a).total_cmp(&link_s(b)));
+        match fastest {
+            Some(f) if link_s(f) < 0.9 * link_s(&usual) => Some(f.clone()),
+            _ => Some(usual),
+        }
+    }
+}
+
 /// What became of this period's remote request.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RemoteAttempt {
@@ -146,9 +166,32 @@ impl std::fmt::Display for FallbackReason {
 
 /// Sends `req` to `node` and waits at most `timeout` (wall) for its reply.
 pub async fn request(bus: &Bus, node: Id, req: SolveRequest, timeout: Duration) -> RemoteAttempt {
+    request_delayed(bus, node, req, timeout, Duration::ZERO).await
+}
+
+/// [`request`] over a slower link: `injected` ([`crate::delay::LinkDelay`]) is waited for real
+/// before the request goes out, within `timeout`; past it the attempt is a `NoReply` after
+/// `timeout`.
+pub async fn request_delayed(
+    bus: &Bus,
+    node: Id,
+    req: SolveRequest,
+    timeout: Duration,
+    injected: Duration,
+) -> RemoteAttempt {
     let key = bus.keys().nmpc_solve(&node);
     let t0 = Instant::now();
-    let result = bus.query(&key, req, timeout).await;
+    if injected >= timeout {
+        tokio::time::sleep(timeout).await;
+        return RemoteAttempt::NoReply {
+            node,
+            waited_s: t0.elapsed().as_secs_f64(),
+        };
+    }
+    if !injected.is_zero() {
+        tokio::time::sleep(injected).await;
+    }
+    let result = bus.query(&key, req, timeout - injected).await;
     let waited_s = t0.elapsed().as_secs_f64();
     match result {
         Ok(Some(msg)) => match bus.expect::<SolveReply>(&key, msg) {

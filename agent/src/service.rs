@@ -98,6 +98,7 @@ pub async fn run_with_policy(
     let mut inbox = bus.subscribe_all(&refs).await?;
     let mut nodes = NodeDirectory::new();
     nodes.set_live(live_nodes(&bus).await.unwrap_or_default());
+    core.set_live_nodes(nodes.live());
     let (live_tx, mut live_rx) = watch::channel(nodes.live().to_vec());
     let refresher = tokio::spawn(refresh_nodes(
         bus.clone(),
@@ -116,6 +117,10 @@ pub async fn run_with_policy(
         cmd_key: keys.wheel_cmd(&robot),
         decision_key: keys.decision(&robot),
         last_tick_wall_s: None,
+        link_delay: match cfg.timing {
+            TimingMode::Measured => Some(cfg.link_delay.clone()),
+            TimingMode::Modeled => None,
+        },
         remote_timeout: Duration::from_secs_f64(match cfg.timing {
             TimingMode::Measured => cfg.remote_deadline_s,
             TimingMode::Modeled => cfg.remote_deadline_s.max(cfg.modeled.wall_timeout_s),
@@ -159,6 +164,7 @@ pub async fn run_with_policy(
             if live_rx.has_changed().unwrap_or(false) {
                 let ids = live_rx.borrow_and_update().clone();
                 svc.nodes.set_live(ids);
+                svc.core.set_live_nodes(svc.nodes.live());
             }
             svc.serve(&tick).await;
         }
@@ -189,6 +195,9 @@ struct Service<'a> {
     /// Wall time of the last accepted tick (the world's clock is silent past
     /// [`RESYNC_AFTER_S`]).
     last_tick_wall_s: Option<f64>,
+    /// The injected link delay, waited for real (measured timing; modeled timing adds it to
+    /// the modeled transport instead).
+    link_delay: Option<crate::delay::LinkDelay>,
 }
 
 impl Service<'_> {
@@ -245,10 +254,21 @@ impl Service<'_> {
         };
         let attempt = match self.core.solve_request(&prepared) {
             None => RemoteAttempt::NotPlanned,
-            Some(req) => match self.nodes.pick() {
-                None => RemoteAttempt::NoLiveNode,
-                Some(node) => remote::request(self.bus, node, req, self.remote_timeout).await,
-            },
+            Some(req) => {
+                let delays = self.core.delays();
+                match self.nodes.pick_fastest(|id| delays.link_s(id)) {
+                    None => RemoteAttempt::NoLiveNode,
+                    Some(node) => {
+                        let injected = self
+                            .link_delay
+                            .as_ref()
+                            .map_or(0.0, |l| l.extra_s_at(tick.stamp_ns));
+                        let injected = Duration::from_secs_f64(injected);
+                        remote::request_delayed(self.bus, node, req, self.remote_timeout, injected)
+                            .await
+                    }
+                }
+            }
         };
         if let RemoteAttempt::Failed { .. } = &attempt {
             self.core.note_bad_reply_message();

@@ -145,3 +145,39 @@ impl Dataset {
             .filter(move |s| s.horizon == horizon && s.split == split)
     }
 }
+
+impl Dataset {
+    /// The dataset the [`crate::model_file::InputTargets::Difference`] GPs train on: for every
+    /// N < N_max, ω_dr and ω_dl become `u_N − u_{N_max}` of the N_max sample solved from the
+    /// same state (same group and step; unpaired samples are dropped). N_max is unchanged.
+    pub fn with_difference_targets(&self) -> Dataset {
+        let Some(&n_max) = self.horizons().last() else {
+            return self.clone();
+        };
+        let reference: std::collections::HashMap<(u32, u32), &Sample> = self
+            .samples
+            .iter()
+            .filter(|s| s.horizon == n_max)
+            .map(|s| ((s.group, s.step), s))
+            .collect();
+        let samples = self
+            .samples
+            .iter()
+            .filter_map(|s| {
+                if s.horizon == n_max {
+                    return Some(s.clone());
+                }
+                let r = reference.get(&(s.group, s.step))?;
+                (r.state == s.state && r.target == s.target).then(|| Sample {
+                    omega_dr_radps: s.omega_dr_radps - r.omega_dr_radps,
+                    omega_dl_radps: s.omega_dl_radps - r.omega_dl_radps,
+                    ..s.clone()
+                })
+            })
+            .collect();
+        Dataset {
+            meta: self.meta.clone(),
+            samples,
+        }
+    }
+}

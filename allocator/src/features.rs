@@ -10,6 +10,8 @@
 //!   inputs even though J_θ is mod π), then `ω_r, ω_l, v_t, ω_t`. Every quantity the NMPC's
 //!   solution depends on apart from the currents and PI integrals, and invariant under a
 //!   rigid motion of the world, as the solution is.
+//! - `body_frame_full`: `body_frame` plus the motor currents and PI integrals
+//!   `i_r, e_r, i_l, e_l`, the rest of ξ the solution depends on.
 
 use atoc_control::DdrState;
 use atoc_control::ddr::idx;
@@ -38,8 +40,24 @@ pub const BODY_FRAME_NAMES: [&str; 8] = [
     "omega_t_radps",
 ];
 
+/// Names of the `body_frame_full` set's entries, in order.
+pub const BODY_FRAME_FULL_NAMES: [&str; 12] = [
+    "x_b_m",
+    "y_b_m",
+    "sin_heading_error",
+    "cos_heading_error",
+    "omega_r_radps",
+    "omega_l_radps",
+    "v_t_mps",
+    "omega_t_radps",
+    "i_r_a",
+    "e_r_rad",
+    "i_l_a",
+    "e_l_rad",
+];
+
 /// Largest input dimension of any [`FeatureSet`].
-pub const MAX_FEATURE_DIM: usize = 8;
+pub const MAX_FEATURE_DIM: usize = 12;
 
 /// Which inputs the GPs take (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -50,6 +68,8 @@ pub enum FeatureSet {
     Thesis,
     /// `[x_b, y_b, sin δ, cos δ, ω_r, ω_l, v_t, ω_t]`.
     BodyFrame,
+    /// `body_frame` then `[i_r, e_r, i_l, e_l]`.
+    BodyFrameFull,
 }
 
 impl FeatureSet {
@@ -57,6 +77,7 @@ impl FeatureSet {
         match self {
             FeatureSet::Thesis => &FEATURE_NAMES,
             FeatureSet::BodyFrame => &BODY_FRAME_NAMES,
+            FeatureSet::BodyFrameFull => &BODY_FRAME_FULL_NAMES,
         }
     }
 
@@ -103,6 +124,9 @@ pub struct Features {
     pub omega_l_radps: f64,
     pub v_t_mps: f64,
     pub omega_t_radps: f64,
+    /// Motor currents (i_r, i_l) \[A\] and PI integrals (e_r, e_l) \[rad\].
+    pub currents_a: [f64; 2],
+    pub integrals_rad: [f64; 2],
 }
 
 impl Features {
@@ -120,6 +144,8 @@ impl Features {
             omega_l_radps: agent[idx::OMEGA_L],
             v_t_mps: target.v_mps,
             omega_t_radps: target.omega_radps,
+            currents_a: [agent[idx::I_R], agent[idx::I_L]],
+            integrals_rad: [agent[idx::E_R], agent[idx::E_L]],
         }
     }
 
@@ -151,9 +177,10 @@ impl Features {
     pub fn input(&self, set: FeatureSet) -> GpInput {
         match set {
             FeatureSet::Thesis => GpInput::from_slice(&self.gp_input()),
-            FeatureSet::BodyFrame => {
+            FeatureSet::BodyFrame | FeatureSet::BodyFrameFull => {
                 let (s, c) = self.heading_error_rad.sin_cos();
-                GpInput::from_slice(&[
+                let mut v = [0.0; MAX_FEATURE_DIM];
+                v[..8].copy_from_slice(&[
                     self.target_in_body_m[0],
                     self.target_in_body_m[1],
                     s,
@@ -162,7 +189,14 @@ impl Features {
                     self.omega_l_radps,
                     self.v_t_mps,
                     self.omega_t_radps,
-                ])
+                ]);
+                v[8..].copy_from_slice(&[
+                    self.currents_a[0],
+                    self.integrals_rad[0],
+                    self.currents_a[1],
+                    self.integrals_rad[1],
+                ]);
+                GpInput::from_slice(&v[..set.dim()])
             }
         }
     }

@@ -19,6 +19,20 @@ use crate::select::Candidate;
 /// Version of the model file written by [`AllocatorModel::to_bytes`].
 pub const MODEL_FILE_VERSION: u32 = 1;
 
+/// What the input GPs of the shorter horizons predict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputTargets {
+    /// The first input u_N itself (7.1.1.3).
+    #[default]
+    Absolute,
+    /// For N < N_max the difference `u_N − u_{N_max}` of the same state's solves, the quantity
+    /// the cost 7.2.1 weighs: `u_N` is then predicted as the N_max prediction plus it. The
+    /// shared part of the two inputs (where the target is, how fast the wheels turn) no longer
+    /// enters the difference twice with independent errors.
+    Difference,
+}
+
 /// What the bank was trained for.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,6 +44,9 @@ pub struct ModelMeta {
     pub feature_set: FeatureSet,
     /// GP input order; must equal the set's [`FeatureSet::names`].
     pub feature_names: Vec<String>,
+    /// What the ω GPs of N < N_max predict (files without it: `absolute`).
+    #[serde(default)]
+    pub input_targets: InputTargets,
     /// Predicted times are onboard times: measured × this.
     pub cpu_factor: f64,
     pub nmpc: NmpcConfig,
@@ -38,9 +55,19 @@ pub struct ModelMeta {
     pub n_train: usize,
     pub n_validation: usize,
     pub notes: String,
+    /// The training configuration the model was made with (`atoc train`'s TOML, as JSON), so
+    /// that a shipped model says how to make it again.
+    #[serde(default)]
+    pub train_config: Option<serde_json::Value>,
 }
 
 impl ModelMeta {
+    /// The fingerprint of the NMPC problem the model imitates (weights, bounds, tolerance,
+    /// iteration limit, T_s, robot; not the horizon bound or time budget).
+    pub fn problem_fingerprint(&self) -> u64 {
+        self.nmpc.problem_fingerprint(&self.ddr)
+    }
+
     /// The metadata of a bank fitted on `ds` (every horizon of the dataset) with `set`.
     pub fn for_dataset(ds: &Dataset, set: FeatureSet, notes: impl Into<String>) -> Self {
         let count = |split: Split| ds.samples.iter().filter(|s| s.split == split).count();
@@ -48,6 +75,7 @@ impl ModelMeta {
             horizons: ds.horizons(),
             feature_set: set,
             feature_names: set.names().iter().map(|s| s.to_string()).collect(),
+            input_targets: InputTargets::Absolute,
             cpu_factor: ds.meta.cpu_factor,
             nmpc: ds.meta.nmpc,
             ddr: ds.meta.ddr,
@@ -55,6 +83,7 @@ impl ModelMeta {
             n_train: count(Split::Train),
             n_validation: count(Split::Validation),
             notes: notes.into(),
+            train_config: None,
         }
     }
 }
@@ -225,6 +254,7 @@ impl AllocatorModel {
                 .collect(),
             ws: self.bank.workspace(),
             means: vec![0.0; self.bank.len()],
+            difference: self.meta.input_targets == InputTargets::Difference,
         }
     }
 }
@@ -237,6 +267,8 @@ pub struct Predictor {
     indices: Vec<[usize; 3]>,
     ws: PredictWorkspace,
     means: Vec<f64>,
+    /// [`InputTargets::Difference`]: add the N_max input to the others.
+    difference: bool,
 }
 
 impl Predictor {
@@ -268,11 +300,16 @@ impl Predictor {
                     "made from a different model",
                 ));
             };
-            out.push(Candidate {
-                horizon,
-                u_radps: [dr, dl],
-                time_s: t.max(0.0),
-            });
+            out.push(Candidate::onboard(horizon, [dr, dl], t.max(0.0)));
+        }
+        // Horizons ascend: the last is N_max.
+        if self.difference
+            && let Some((last, rest)) = out.split_last_mut()
+        {
+            for c in rest {
+                c.u_radps[0] += last.u_radps[0];
+                c.u_radps[1] += last.u_radps[1];
+            }
         }
         Ok(())
     }

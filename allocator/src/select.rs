@@ -26,6 +26,21 @@
 //! (`T_i ≥ T_ext`) are not eligible (their cost is still reported) — unless every candidate
 //! is external, in which case the cheapest is chosen anyway (something must run). Ties go to
 //! the smaller horizon (the cheaper solve).
+//!
+//! **Placement from the measured delay** (Gu, Pezzutto, Schenato, Dey 2025: onboard/edge
+//! selection with delay compensation). A candidate may carry `remote_time_s`, the predicted
+//! request-to-reply time on the best live node (its measured round-trip transport plus the
+//! node's solve). Then each candidate is priced at both places and takes the cheaper one that
+//! fits the budget `T_ext`:
+//!
+//! ```text
+//! onboard: (u_i − ũ)ᵀ C_u (u_i − ũ) + c_T (T_i/τ)²            if T_i < T_ext
+//! remote:  (u_i − ũ)ᵀ C_u (u_i − ũ) + c_T (R_i/τ)² + c_ext     if R_i < T_ext
+//! ```
+//!
+//! A candidate that fits neither is priced `onboard + c_ext` and is eligible only when no
+//! candidate fits (then it runs onboard). Without `remote_time_s` the thesis's rule above
+//! holds unchanged.
 
 use serde::{Deserialize, Serialize};
 
@@ -104,6 +119,21 @@ pub struct Candidate {
     pub u_radps: [f64; 2],
     /// Predicted solve time on the agent \[s\], ≥ 0.
     pub time_s: f64,
+    /// Predicted request-to-reply time of this solve on the best live node \[s\] (module
+    /// docs); `None`: the thesis's rule (external iff `time_s ≥ T_ext`).
+    pub remote_time_s: Option<f64>,
+}
+
+impl Candidate {
+    /// A candidate without a remote time (the thesis's rule).
+    pub fn onboard(horizon: u16, u_radps: [f64; 2], time_s: f64) -> Self {
+        Self {
+            horizon,
+            u_radps,
+            time_s,
+            remote_time_s: None,
+        }
+    }
 }
 
 /// The choice and what it was made from (for telemetry).
@@ -179,14 +209,47 @@ pub fn select_into(
         }
     }
     let u_ref = cands[reference].u_radps;
-    for ((c, cost), ext) in cands.iter().zip(costs.iter_mut()).zip(external.iter_mut()) {
+    // Per candidate: placed remotely / fits nowhere (eligible only if none fits).
+    let mut fits_nowhere: u64 = 0;
+    for (i, ((c, cost), ext)) in cands
+        .iter()
+        .zip(costs.iter_mut())
+        .zip(external.iter_mut())
+        .enumerate()
+    {
         let du = [c.u_radps[0] - u_ref[0], c.u_radps[1] - u_ref[1]];
-        let t = c.time_s / w.time_scale_s;
-        *ext = w.is_external(c.time_s);
-        *cost = w.c_u[0] * du[0] * du[0]
-            + w.c_u[1] * du[1] * du[1]
-            + w.c_t * t * t
-            + if *ext { w.c_ext } else { 0.0 };
+        let input = w.c_u[0] * du[0] * du[0] + w.c_u[1] * du[1] * du[1];
+        let time = |s: f64| {
+            let t = s / w.time_scale_s;
+            w.c_t * t * t
+        };
+        let onboard = input + time(c.time_s);
+        match c.remote_time_s {
+            None => {
+                *ext = w.is_external(c.time_s);
+                *cost = onboard + if *ext { w.c_ext } else { 0.0 };
+            }
+            Some(r) => {
+                let on_fits = !w.is_external(c.time_s);
+                let remote = (remote_available && r.is_finite() && r >= 0.0 && !w.is_external(r))
+                    .then(|| input + time(r) + w.c_ext);
+                (*cost, *ext) = match remote {
+                    Some(rc) if !on_fits || rc < onboard => (rc, true),
+                    _ if on_fits => (onboard, false),
+                    _ => {
+                        if i >= 64 {
+                            return Err(AllocatorError::invalid(
+                                "candidates",
+                                format!("{} (at most 64 with remote times)", cands.len()),
+                            ));
+                        }
+                        // Runs onboard if chosen (nothing better exists), priced as external.
+                        fits_nowhere |= 1 << i;
+                        (onboard + w.c_ext, false)
+                    }
+                };
+            }
+        }
     }
     // Large but finite inputs can still overflow the squares.
     if let Some(i) = costs.iter().position(|c| !c.is_finite()) {
@@ -195,10 +258,13 @@ pub fn select_into(
             format!("N={}: cost overflows", cands[i].horizon),
         ));
     }
-    let all_external = external.iter().all(|&e| e);
+    // Ineligible: needs a node that is not there, or fits no budget at all.
+    let ineligible =
+        |i: usize| (i < 64 && fits_nowhere & (1 << i) != 0) || (external[i] && !remote_available);
+    let none_eligible = (0..cands.len()).all(ineligible);
     let mut best: Option<usize> = None;
     for i in 0..cands.len() {
-        if external[i] && !remote_available && !all_external {
+        if ineligible(i) && !none_eligible {
             continue;
         }
         best = match best {

@@ -55,9 +55,22 @@ impl RunConfig {
         if let Some(v) = table.get("shutdown_timeout_s") {
             t.insert("shutdown_timeout_s".into(), v.clone());
         }
-        toml::Value::Table(t)
+        let mut cfg: Self = toml::Value::Table(t)
             .try_into()
-            .map_err(|e: toml::de::Error| e.to_string())
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        cfg.agent.apply_cpu_profile().map_err(|e| e.to_string())?;
+        Ok(cfg)
+    }
+
+    /// Runs on the named onboard processor: its `cpu_factor`, its built-in model when the
+    /// built-in one is in use, and its offload penalty `c_ext`
+    /// ([`atoc_agent::CpuProfile::c_ext`]).
+    pub fn with_cpu_profile(mut self, p: atoc_agent::CpuProfile) -> Self {
+        let a = &mut self.agent;
+        a.cpu_profile = Some(p);
+        a.cpu_factor = p.cpu_factor();
+        a.policy.allocator.weights.c_ext = p.c_ext();
+        self
     }
 
     /// One NMPC problem: the compute node solves the agent's (`[agent.nmpc]` weights, bounds,
@@ -86,5 +99,66 @@ impl RunConfig {
                 ..self.agent.clone()
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use atoc_agent::CpuProfile;
+    use atoc_agent::policy::{BUILTIN_MODEL, builtin_model_bytes, from_config};
+    use atoc_allocator::model_file::AllocatorModel;
+
+    /// The models in models/ are the ones the shipped run config uses, trained for its
+    /// problem: a change of the NMPC, the robot or the CPU factor must retrain them, and this
+    /// test is what says so.
+    #[test]
+    #[ignore = "models/*.json are placeholders until trained (models/README.md)"]
+    fn the_shipped_models_fit_the_shipped_run_config() {
+        let base = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
+        assert_eq!(base.agent.policy.allocator.model, BUILTIN_MODEL);
+        for profile in [CpuProfile::Pi4, CpuProfile::SlowSbc] {
+            let cfg = base.clone().with_cpu_profile(profile).with_one_problem();
+            let model = AllocatorModel::from_bytes(builtin_model_bytes(profile))
+                .unwrap_or_else(|e| panic!("{}: {e}", profile.name()));
+            let mut agent = cfg.agents()[0].clone();
+            agent.policy.kind = atoc_agent::PolicyKind::Allocator;
+            let agent = &agent;
+            assert_eq!(
+                model.meta.cpu_factor,
+                agent.cpu_factor,
+                "{}",
+                profile.name()
+            );
+            assert_eq!(model.meta.ddr, agent.ddr, "{}", profile.name());
+            assert!(
+                model.meta.train_config.is_some(),
+                "the file records its config"
+            );
+            assert!(
+                model.meta.problem_fingerprint() == agent.nmpc.problem_fingerprint(&agent.ddr),
+                "{}: the model's problem is the run's",
+                profile.name()
+            );
+            from_config(agent).unwrap_or_else(|e| panic!("{}: {e}", profile.name()));
+
+            // A changed problem is refused with a reason.
+            let mut changed = agent.clone();
+            changed.nmpc.weights.r_right *= 2.0;
+            let err = from_config(&changed)
+                .err()
+                .expect("a changed problem is refused");
+            assert!(err.to_string().contains("NMPC settings"), "{err}");
+        }
+    }
+
+    #[test]
+    fn a_factor_without_a_profile_has_no_built_in_model() {
+        let base = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
+        let mut other = base.agents()[0].clone();
+        other.policy.kind = atoc_agent::PolicyKind::Allocator;
+        other.cpu_factor = 3.0;
+        let err = from_config(&other).err().expect("refused");
+        assert!(err.to_string().contains("no built-in model"), "{err}");
     }
 }

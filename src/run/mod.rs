@@ -38,6 +38,35 @@ pub struct ChaseArgs {
     /// Deterministic compute times (modeled from N and iterations) instead of measured ones.
     #[arg(long)]
     pub modeled_timing: bool,
+    /// The robot's processor: pi4 (cpu_factor 5) or slow-sbc (60, where placement matters);
+    /// sets cpu_factor, the built-in allocator model and c_ext (docs/allocator.md).
+    #[arg(long)]
+    pub cpu_profile: Option<atoc_agent::CpuProfile>,
+    /// Extra round-trip delay on remote solves, as steps `FROM_S:EXTRA_S[,FROM_S:EXTRA_S…]`
+    /// in simulated time (e.g. `0:0,30:0.03`); waited for real with measured timing.
+    #[arg(long, value_parser = parse_link_delay)]
+    pub link_delay: Option<atoc_agent::LinkDelay>,
+}
+
+/// `FROM_S:EXTRA_S[,…]` (see [`ChaseArgs::link_delay`]).
+pub fn parse_link_delay(s: &str) -> Result<atoc_agent::LinkDelay, String> {
+    let schedule = s
+        .split(',')
+        .map(|step| {
+            let (from, extra) = step
+                .split_once(':')
+                .ok_or_else(|| format!("{step:?}: expected FROM_S:EXTRA_S"))?;
+            let num = |v: &str| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|e| format!("{step:?}: {v:?}: {e}"))
+            };
+            Ok([num(from)?, num(extra)?])
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let l = atoc_agent::LinkDelay { schedule };
+    l.validate().map_err(|e| e.to_string())?;
+    Ok(l)
 }
 
 #[derive(Args, Debug, Default)]
@@ -87,6 +116,12 @@ pub fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<RunConfig> 
 /// Merge the command-line overrides into the configuration.
 pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     let mut cfg = load_config(args.chase.config.as_deref())?;
+    if let Some(p) = args.chase.cpu_profile {
+        cfg = cfg.with_cpu_profile(p);
+    }
+    if let Some(l) = &args.chase.link_delay {
+        cfg.agent.link_delay = l.clone();
+    }
     // One process prints its summary at the end: no progress logs.
     cfg.world_sim.progress_every_s = 0.0;
     if let Some(s) = &args.chase.scenario {

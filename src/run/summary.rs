@@ -174,10 +174,14 @@ impl RunSummary {
                 );
             }
             if let Some(r) = &a.allocator {
+                // Per horizon: choices (of which sent to a node).
                 let choices: Vec<String> = r
                     .choices
                     .iter()
-                    .map(|(n, c)| format!("N={n}: {c}"))
+                    .map(|(n, c)| {
+                        let remote = r.remote_choices.get(n).copied().unwrap_or(0);
+                        format!("N={n}: {c} ({} onboard, {remote} remote)", c - remote)
+                    })
                     .collect();
                 let _ = writeln!(
                     s,

@@ -4,6 +4,7 @@
 
 use atoc_allocator::features::FeatureSet;
 use atoc_allocator::generate::GeneratorConfig;
+use atoc_allocator::model_file::InputTargets;
 use atoc_gp::GpConfig;
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +20,9 @@ pub struct TrainConfig {
     /// The GPs' inputs: `thesis` (7.1.1.3) or `body_frame` (atoc_allocator::features).
     pub features: FeatureSet,
     pub gp: GpConfig,
+    /// What the ω GPs of N < N_max predict: `absolute` (7.1.1.3) or `difference`
+    /// (`u_N − u_{N_max}`, see atoc_allocator::model_file::InputTargets).
+    pub input_targets: InputTargets,
     /// Threads for generation and fitting (0: the machine's cores).
     pub workers: usize,
 }
@@ -61,6 +65,7 @@ impl Default for TrainConfig {
             generator: default_generator(),
             features: FeatureSet::BodyFrame,
             gp: default_gp(),
+            input_targets: InputTargets::Absolute,
             workers: 0,
         }
     }

@@ -17,7 +17,7 @@ use atoc_allocator::dataset::{DATASET_VERSION, Dataset, DatasetMeta, Split};
 use atoc_allocator::features::FeatureSet;
 use atoc_allocator::fit::{FitSummary, fit_bank};
 use atoc_allocator::generate::{GenerateContext, generate};
-use atoc_allocator::model_file::{AllocatorModel, ModelMeta};
+use atoc_allocator::model_file::{AllocatorModel, InputTargets, ModelMeta};
 use atoc_allocator::validation::{ValidationReport, ValidationRow, validate_bank};
 use atoc_bus::MonotonicClock;
 use atoc_gp::{GpKey, GpOutput};
@@ -53,9 +53,13 @@ pub struct TrainArgs {
     /// Samples per horizon (overrides the config and --quick).
     #[arg(long)]
     pub samples: Option<u32>,
-    /// The GPs' inputs, `thesis` or `body_frame` (overrides the config).
+    /// The GPs' inputs, `thesis`, `body_frame` or `body_frame_full` (overrides the config).
     #[arg(long, value_parser = parse_feature_set)]
     pub features: Option<FeatureSet>,
+    /// Train for this onboard processor (pi4, slow-sbc): its cpu_factor (overrides the run
+    /// config's).
+    #[arg(long)]
+    pub cpu_profile: Option<atoc_agent::CpuProfile>,
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
@@ -63,7 +67,7 @@ pub struct TrainArgs {
 
 fn parse_feature_set(s: &str) -> Result<FeatureSet, String> {
     serde_json::from_value(serde_json::Value::String(s.into()))
-        .map_err(|_| format!("{s:?}: expected thesis or body_frame"))
+        .map_err(|_| format!("{s:?}: expected thesis, body_frame or body_frame_full"))
 }
 
 /// What `validation.json` holds.
@@ -235,19 +239,29 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         cfg.generator.samples_per_horizon = n;
     }
     cfg.generator.validate().context("[generator]")?;
-    let run_cfg = crate::run::load_config(args.run_config.as_deref())?;
+    let mut run_cfg = crate::run::load_config(args.run_config.as_deref())?;
+    if let Some(p) = args.cpu_profile {
+        run_cfg = run_cfg.with_cpu_profile(p);
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let data_path = args.out.join("dataset.csv");
     let (ds, reused, generation_wall_s) = dataset(&data_path, &cfg, &run_cfg, args)?;
 
+    // The GPs learn (and are validated on) the targets the model predicts.
+    let ds = match cfg.input_targets {
+        InputTargets::Absolute => ds,
+        InputTargets::Difference => ds.with_difference_targets(),
+    };
     let clock = MonotonicClock::new();
     let started = Instant::now();
     let fitted =
         fit_bank(&ds, cfg.features, &cfg.gp, workers(&cfg), &clock).context("fitting the GPs")?;
     let fit_wall_s = started.elapsed().as_secs_f64();
     let horizons = ds.horizons();
-    let meta = ModelMeta::for_dataset(&ds, cfg.features, ds.meta.notes.clone());
+    let mut meta = ModelMeta::for_dataset(&ds, cfg.features, ds.meta.notes.clone());
+    meta.input_targets = cfg.input_targets;
+    meta.train_config = Some(serde_json::to_value(&cfg).context("the training configuration")?);
     let (n_train, n_validation) = (meta.n_train, meta.n_validation);
     let model = AllocatorModel::new(meta, fitted.bank.clone()).context("assembling the model")?;
     let model_path = args.out.join("allocator-model.json");

@@ -9,6 +9,7 @@ mod hostile;
 mod hosts;
 mod inspect;
 mod logs;
+mod placement;
 mod plot;
 mod processes;
 mod python;

@@ -140,6 +140,16 @@ impl AgentCore {
         &self.inputs.robot
     }
 
+    /// The running delay estimates (per horizon, and per node's link).
+    pub fn delays(&self) -> &DelayEstimator {
+        &self.delays
+    }
+
+    /// The compute nodes alive now (the allocator prices a remote solve on the fastest).
+    pub fn set_live_nodes(&mut self, ids: &[Id]) {
+        self.delays.set_live(ids);
+    }
+
     /// The last optimal sequence (held when a fresh one misses its deadline).
     pub fn sequence(&self) -> Option<&Sequence> {
         self.sequence.as_ref()
@@ -242,6 +252,7 @@ impl AgentCore {
         // process): only the order here.
         self.check_tick(tick, self.last_tick_ns, true)?;
         self.last_tick_ns = Some(t_k);
+        self.timing.link_extra_s = self.cfg.link_delay.extra_s_at(t_k);
         let no_plan = |stale_camera_s| Prepared {
             step: tick.step,
             stamp_ns: t_k,

@@ -73,7 +73,15 @@ impl Oracle {
     }
 
     /// Solves every candidate; `false` when one failed (the step is not scored).
-    pub(super) fn solve_all(&mut self, ctx: &PolicyContext<'_>, horizons: &[Horizon]) -> bool {
+    /// Remote times as the policy prices them ([`super::gp::set_remote_times`]), from the
+    /// actual onboard times.
+    pub(super) fn solve_all(
+        &mut self,
+        ctx: &PolicyContext<'_>,
+        horizons: &[Horizon],
+        link_s: Option<f64>,
+        cpu_factor: f64,
+    ) -> bool {
         self.actual.clear();
         for (i, &h) in horizons.iter().enumerate() {
             let n = h.steps();
@@ -100,13 +108,11 @@ impl Oracle {
             };
             let measured_s = self.clock.now_s() - t0;
             let time_s = self.timing.onboard_s(measured_s, h, sol.status.iterations);
-            self.actual.push(Candidate {
-                horizon: h.get(),
-                u_radps: sol.first_input(),
-                time_s,
-            });
+            self.actual
+                .push(Candidate::onboard(h.get(), sol.first_input(), time_s));
             self.prev[i] = Some(sol.inputs);
         }
+        super::gp::set_remote_times(&mut self.actual, link_s, cpu_factor);
         true
     }
 

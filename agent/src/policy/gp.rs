@@ -6,6 +6,16 @@
 //! goes to a compute node (`remote_placement`, paying `c_ext`); with no live node such a
 //! candidate is chosen only when every candidate needs the node, and then it runs onboard.
 //!
+//! **Where.** Each candidate is also priced on the fastest live node
+//! ([`atoc_allocator::select`]): its remote time is the node's measured transport (an EWMA of
+//! round trip − node solve per node, [`crate::delay::DelayEstimator::best_link_s`]) plus the
+//! node's solve, `T_i / cpu_factor` (the node is the machine the times were measured on). A
+//! candidate goes to the node when that fits the budget `T_ext` and costs less than onboard
+//! (Gu, Pezzutto, Schenato, Dey 2025): small horizons stay onboard, large ones leave on a
+//! fast link and come back when the link slows. While the link estimate puts every remote
+//! solve over budget, one probe every `remote_probe_s` is priced at the modeled transport, so
+//! a link that recovered is seen again.
+//!
 //! With `audit = true` an oracle also solves every candidate each period and scores the
 //! choice; with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
 //! what better predictions could give).
@@ -38,6 +48,10 @@ pub struct AllocatorPolicy {
     oracle: Option<Oracle>,
     apply_oracle: bool,
     report: AllocatorReport,
+    cpu_factor: f64,
+    /// Simulated time of the last remote choice, and the probe period while none fits.
+    last_remote_ns: Option<u64>,
+    probe_ns: u64,
 }
 
 fn invalid_model(reason: String) -> ConfigError {
@@ -54,15 +68,17 @@ impl AllocatorPolicy {
         let a: &AllocatorConfig = &cfg.policy.allocator;
         a.validate_weights()?;
         let meta = &model.meta;
-        if meta.nmpc != cfg.nmpc {
-            return Err(invalid_model(
-                "trained for other NMPC settings than the agent's [nmpc]: retrain (atoc train)"
-                    .into(),
-            ));
-        }
+        // The problem's fingerprint, not the whole [nmpc]: a horizon bound or a time budget
+        // does not change what the solver returns.
         if meta.ddr != cfg.ddr {
             return Err(invalid_model(
                 "trained for another robot model than the agent's [ddr]: retrain".into(),
+            ));
+        }
+        if meta.problem_fingerprint() != cfg.nmpc.problem_fingerprint(&cfg.ddr) {
+            return Err(invalid_model(
+                "trained for other NMPC settings than the agent's [nmpc]: retrain (atoc train)"
+                    .into(),
             ));
         }
         if (meta.cpu_factor - cfg.cpu_factor).abs() > 1e-9 * cfg.cpu_factor {
@@ -114,18 +130,35 @@ impl AllocatorPolicy {
             oracle,
             apply_oracle,
             report: AllocatorReport::default(),
+            cpu_factor: cfg.cpu_factor,
+            last_remote_ns: None,
+            probe_ns: atoc_control::time::s_to_ns(cfg.remote_probe_s),
         })
     }
 
-    /// Reads the model file named in the configuration.
+    /// Reads the model the configuration names (a file, or the built-in one).
     pub fn from_config(cfg: &AgentConfig) -> Result<Self, ConfigError> {
-        let path = &cfg.policy.allocator.model;
-        let bytes = std::fs::read(path).map_err(|e| {
-            invalid_model(format!("reading {path}: {e} (make one with `atoc train`)"))
-        })?;
+        let bytes = super::builtin::model_bytes(cfg)?;
         let model = AllocatorModel::from_bytes(&bytes)
-            .map_err(|e| invalid_model(format!("{path}: {e}")))?;
+            .map_err(|e| invalid_model(format!("{}: {e}", cfg.policy.allocator.model)))?;
         Self::new(model, cfg)
+    }
+
+    /// The transport the remote candidates are priced with: the fastest live node's estimate,
+    /// or (a probe, module docs) the modeled prior when that keeps every remote solve out of
+    /// budget and no remote solve was chosen for `remote_probe_s`.
+    fn link_s(&self, ctx: &PolicyContext<'_>) -> Option<f64> {
+        if ctx.live_nodes == 0 {
+            return None;
+        }
+        let link = ctx.delays.best_link_s()?;
+        let due = self
+            .last_remote_ns
+            .is_none_or(|t| ctx.stamp_ns.saturating_sub(t) >= self.probe_ns);
+        if due && link >= self.weights.t_ext_s {
+            return Some(ctx.delays.link_prior_s());
+        }
+        Some(link)
     }
 
     fn fallback(&mut self) -> Choice {
@@ -150,6 +183,8 @@ impl Policy for AllocatorPolicy {
             return self.fallback();
         }
         let remote = ctx.live_nodes > 0;
+        let link_s = self.link_s(ctx);
+        set_remote_times(&mut self.predicted, link_s, self.cpu_factor);
         let Ok(mut pick) = select_into(
             &self.predicted,
             &self.weights,
@@ -175,7 +210,7 @@ impl Policy for AllocatorPolicy {
             .collect();
         let mut external = self.external[pick];
         if let Some(o) = self.oracle.as_mut()
-            && o.solve_all(ctx, &self.horizons)
+            && o.solve_all(ctx, &self.horizons, link_s, self.cpu_factor)
             && let Some(best) =
                 o.score(&self.horizons, &self.predicted, pick, &self.weights, remote)
             && self.apply_oracle
@@ -188,6 +223,16 @@ impl Policy for AllocatorPolicy {
         r.decisions += 1;
         *r.choices.entry(horizon).or_default() += 1;
         r.external_choices += u64::from(external);
+        let second = (ctx.stamp_ns / 1_000_000_000) as usize;
+        if r.remote_by_second.len() <= second {
+            r.remote_by_second.resize(second + 1, [0, 0]);
+        }
+        r.remote_by_second[second][0] += 1;
+        if external && remote {
+            self.last_remote_ns = Some(ctx.stamp_ns);
+            *r.remote_choices.entry(horizon).or_default() += 1;
+            r.remote_by_second[second][1] += 1;
+        }
         Choice {
             horizon,
             placement: if external && remote {
@@ -204,5 +249,13 @@ impl Policy for AllocatorPolicy {
         let mut r = self.report.clone();
         r.audit = self.oracle.as_ref().map(|o| o.report(&self.horizons));
         Some(r)
+    }
+}
+
+/// Each candidate's remote time: `link_s` + its solve on the node, `T_i / cpu_factor` (`None`
+/// without a live node).
+pub(super) fn set_remote_times(cands: &mut [Candidate], link_s: Option<f64>, cpu_factor: f64) {
+    for c in cands {
+        c.remote_time_s = link_s.map(|l| l + c.time_s / cpu_factor);
     }
 }

@@ -7,11 +7,13 @@
 //! [`FixedPolicy`] gives a configured N and placement instead.
 
 mod audit;
+mod builtin;
 mod choice;
 mod fixed;
 mod gp;
 mod report;
 
+pub use builtin::{BUILTIN_MODEL, builtin_model_bytes, model_bytes, profile_of};
 pub use choice::{Choice, Features, Policy, PolicyContext};
 pub use fixed::FixedPolicy;
 pub use gp::AllocatorPolicy;

@@ -12,8 +12,15 @@ pub struct AllocatorReport {
     pub decisions: u64,
     /// Chosen horizons (allocator's choice) and how often.
     pub choices: BTreeMap<Horizon, u64>,
-    /// Choices whose predicted time reached `T_ext` (sent to a node when one was live).
+    /// Choices priced as external (sent to a node when one was live).
     pub external_choices: u64,
+    /// Choices sent to a node, by horizon (placement by horizon; the rest ran onboard).
+    #[serde(default)]
+    pub remote_choices: BTreeMap<Horizon, u64>,
+    /// Per second of simulated time (index = whole seconds of the tick stamp): `[decisions,
+    /// sent to a node]`, to see the placement follow the link.
+    #[serde(default)]
+    pub remote_by_second: Vec<[u64; 2]>,
     /// Periods the model could not predict (bad features): the fallback horizon was used.
     pub prediction_failures: u64,
     pub audit: Option<AuditReport>,

@@ -256,6 +256,7 @@ fn the_oracle_is_the_argmin_of_the_actual_costs() {
                     * cfg
                         .modeled
                         .solve_s(Horizon::new(h).unwrap(), s.status.iterations),
+                remote_time_s: None,
             }
         })
         .collect();
@@ -268,4 +269,65 @@ fn the_oracle_is_the_argmin_of_the_actual_costs() {
     // The oracle minimizes the actual cost: no choice beats it.
     assert!(audit.cost_allocator >= audit.cost_oracle);
     assert!(audit.regret_fraction >= 0.0);
+}
+
+#[test]
+fn placement_follows_the_measured_link_and_probes_it_again() {
+    let mut cfg = agent_config();
+    // A processor 10× slower than the node; N = 20 (≈ 2–3 ms onboard) does not fit the 1.5 ms
+    // budget onboard, N = 10 (≈ 1–1.3 ms) does; an offload costs c_ext = 5.
+    cfg.cpu_factor = 10.0;
+    cfg.policy.allocator.weights.t_ext_s = 1.5e-3;
+    cfg.policy.allocator.weights.c_ext = 5.0;
+    let mut policy = AllocatorPolicy::new(model(&cfg), &cfg).unwrap();
+    // ω_t = 0.8 rad/s: the horizons' inputs differ by 1.6 rad/s per 10 steps, so N = 20's
+    // input is worth far more than c_ext.
+    let x = DdrState::zeros();
+    let t = TargetState {
+        x_m: 0.1,
+        y_m: 0.0,
+        theta_rad: 0.0,
+        v_mps: 0.1,
+        omega_radps: 0.8,
+    };
+    let node = atoc_protocol::Id::new("node0").unwrap();
+    let mut delays = DelayEstimator::new(&cfg);
+    delays.set_live(std::slice::from_ref(&node));
+    let at = |p: &mut AllocatorPolicy, d: &DelayEstimator, stamp_s: f64| {
+        p.decide(&PolicyContext {
+            step: 0,
+            stamp_ns: (stamp_s * 1e9) as u64,
+            agent: &x,
+            target: &t,
+            features: Features::new(&x, &t),
+            live_nodes: 1,
+            delays: d,
+            ts_s: cfg.ts_s,
+        })
+    };
+    // A fast link (0.1 ms): N = 20 on the node.
+    delays.record_link(&node, 1e-4);
+    let fast = at(&mut policy, &delays, 0.0);
+    assert_eq!(fast.horizon.get(), 20);
+    assert_eq!(fast.placement, PlacementMode::RemoteWithFallback);
+    // The link slows to 10 ms (measured): nothing remote fits; the best onboard horizon.
+    for _ in 0..30 {
+        delays.record_link(&node, 0.01);
+    }
+    let slow = at(&mut policy, &delays, 0.5);
+    assert_eq!(slow.placement, PlacementMode::Onboard);
+    assert_eq!(slow.horizon.get(), 10);
+    // A second after the last remote choice, one probe is priced at the modeled transport.
+    let probe = at(&mut policy, &delays, 1.2);
+    assert_eq!(probe.placement, PlacementMode::RemoteWithFallback);
+    let after = at(&mut policy, &delays, 1.24);
+    assert_eq!(
+        after.placement,
+        PlacementMode::Onboard,
+        "one probe, not a return"
+    );
+    let r = policy.allocator_report().unwrap();
+    let twenty = Horizon::new(20).unwrap();
+    assert_eq!(r.remote_choices.get(&twenty), Some(&2));
+    assert_eq!(r.remote_by_second, vec![[2, 1], [2, 1]]);
 }

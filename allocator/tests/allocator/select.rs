@@ -7,11 +7,7 @@ use atoc_allocator::select::{Candidate, SelectionWeights, select, select_into};
 use proptest::prelude::*;
 
 fn cand(horizon: u16, u: [f64; 2], time_s: f64) -> Candidate {
-    Candidate {
-        horizon,
-        u_radps: u,
-        time_s,
-    }
+    Candidate::onboard(horizon, u, time_s)
 }
 
 /// Reference ũ = (3, 1) from N = 100; default weights (C_u = 10 I, c_T = 50, c_ext = 200,
@@ -275,5 +271,97 @@ proptest! {
         let t = c[nmax].time_s / w.time_scale_s;
         let ext = if s.external[nmax] { w.c_ext } else { 0.0 };
         prop_assert_eq!(s.costs[nmax], w.c_t * t * t + ext);
+    }
+}
+
+/// A candidate priced at both places: onboard `time_s`, remote `remote_s`.
+fn both(horizon: u16, u: [f64; 2], time_s: f64, remote_s: f64) -> Candidate {
+    Candidate {
+        remote_time_s: Some(remote_s),
+        ..cand(horizon, u, time_s)
+    }
+}
+
+/// Hand-computed (module docs): C_u = 10 I, c_T = 50, c_ext = 5, T_ext = 0.02 s, τ = 0.03 s.
+fn slow_weights() -> SelectionWeights {
+    SelectionWeights {
+        c_ext: 5.0,
+        time_scale_s: 0.03,
+        ..SelectionWeights::default()
+    }
+}
+
+#[test]
+fn remote_times_price_each_candidate_at_its_cheaper_place() {
+    let w = slow_weights();
+    // N = 10 fits onboard; N = 30 is cheaper onboard; N = 100 does not fit onboard (25 ms).
+    let c = [
+        both(10, [1.0, 0.0], 0.003, 0.0008),
+        both(30, [2.5, 0.5], 0.008, 0.0012),
+        both(100, [3.0, 1.0], 0.025, 0.0019),
+    ];
+    let s = select(&c, &w, true).unwrap();
+    let t = |x: f64| 50.0 * (x / 0.03) * (x / 0.03);
+    // N = 10: onboard 10·(4 + 1) + t(3 ms) = 50.5; remote 50 + t(0.8 ms) + 5: onboard.
+    assert_relative_eq!(s.costs[0], 50.0 + t(0.003), max_relative = 1e-12);
+    // N = 30: onboard 10·(0.25 + 0.25) + t(8 ms) = 8.56; remote 5 + 5 + t(1.2 ms) = 10.08.
+    assert_relative_eq!(s.costs[1], 5.0 + t(0.008), max_relative = 1e-12);
+    // N = 100: only remote fits: 0 + t(1.9 ms) + 5.
+    assert_relative_eq!(s.costs[2], t(0.0019) + 5.0, max_relative = 1e-12);
+    assert_eq!(s.external, vec![false, false, true]);
+    assert_eq!(s.index, 2, "N = 100 on the node is the cheapest");
+
+    // The link slows: every remote time over T_ext. N = 100 fits nowhere (priced onboard +
+    // c_ext, not eligible); the choice is onboard.
+    let slow: Vec<Candidate> = c
+        .iter()
+        .map(|k| Candidate {
+            remote_time_s: Some(k.remote_time_s.unwrap() + 0.03),
+            ..*k
+        })
+        .collect();
+    let s = select(&slow, &w, true).unwrap();
+    assert_eq!(s.external, vec![false, false, false]);
+    assert_eq!(s.index, 1);
+    assert_relative_eq!(s.costs[2], t(0.025) + 5.0, max_relative = 1e-12);
+
+    // No live node: same as the slow link.
+    assert_eq!(select(&c, &w, false).unwrap().index, 1);
+}
+
+#[test]
+fn when_nothing_fits_the_cheapest_runs_onboard() {
+    let w = slow_weights();
+    let c = [
+        both(30, [2.0, 1.0], 0.021, 0.05),
+        both(100, [3.0, 1.0], 0.040, 0.06),
+    ];
+    let s = select(&c, &w, true).unwrap();
+    assert_eq!(s.external, vec![false, false], "fits nowhere: onboard");
+    let t = |x: f64| 50.0 * (x / 0.03) * (x / 0.03);
+    assert_relative_eq!(s.costs[0], 10.0 + t(0.021) + 5.0, max_relative = 1e-12);
+    assert_eq!(s.index, 0);
+}
+
+proptest! {
+    /// Pricing a remote option never makes the choice costlier than the onboard-only one.
+    #[test]
+    fn a_remote_option_never_raises_the_chosen_cost(
+        u in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0), 3),
+        t in proptest::collection::vec(0.0f64..0.04, 3),
+        r in proptest::collection::vec(0.0f64..0.04, 3),
+    ) {
+        let w = slow_weights();
+        let hs = [10u16, 30, 100];
+        let on: Vec<Candidate> = (0..3).map(|i| cand(hs[i], [u[i].0, u[i].1], t[i])).collect();
+        let with: Vec<Candidate> = (0..3)
+            .map(|i| both(hs[i], [u[i].0, u[i].1], t[i], r[i]))
+            .collect();
+        let a = select(&on, &w, false).unwrap();
+        let b = select(&with, &w, true).unwrap();
+        // Some candidate fits onboard: the onboard-only choice is a real one.
+        if on.iter().any(|k| !w.is_external(k.time_s)) {
+            prop_assert!(b.costs[b.index] <= a.costs[a.index] + 1e-9);
+        }
     }
 }

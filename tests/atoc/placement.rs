@@ -1,0 +1,67 @@
+//! Placement follows the measured link (issue 10, part 2): on the `slow-sbc` processor, where
+//! the N = 100 solve no longer fits half a period onboard, the allocator sends large horizons
+//! to the compute node while the link is fast and keeps them onboard once its measured round
+//! trip rises (lockstep, modeled timing with an injected link delay).
+
+use atoc::run::{ChaseArgs, RunArgs, resolve_config, run_chase};
+use atoc_agent::{CpuProfile, LinkDelay};
+use atoc_protocol::WireFormat;
+
+/// Share of the decisions sent to a node over whole seconds `[from, to)`.
+fn remote_share(by_second: &[[u64; 2]], from: usize, to: usize) -> f64 {
+    let (n, r) = by_second[from..to.min(by_second.len())]
+        .iter()
+        .fold((0, 0), |(n, r), [d, x]| (n + d, r + x));
+    assert!(n > 0, "no decisions in [{from}, {to}) s");
+    r as f64 / n as f64
+}
+
+#[test]
+#[ignore = "needs the trained slow-sbc model in models/ (models/README.md)"]
+fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
+    let _one_at_a_time = crate::common::procs::serial();
+    let rise_s = 8.0;
+    for (scenario, seed) in [("thesis", 3), ("figure_eight", 11)] {
+        let mut cfg = resolve_config(&RunArgs {
+            chase: ChaseArgs {
+                scenario: Some(scenario.into()),
+                duration_s: Some(16.0),
+                seed: Some(seed),
+                modeled_timing: true,
+                cpu_profile: Some(CpuProfile::SlowSbc),
+                ..ChaseArgs::default()
+            },
+            ..RunArgs::default()
+        })
+        .unwrap();
+        // 30 ms more per round trip: every remote solve is then over the 20 ms budget.
+        cfg.agent.link_delay = LinkDelay {
+            schedule: vec![[rise_s, 0.03]],
+        };
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        let s = rt.block_on(async {
+            tokio::time::timeout(
+                std::time::Duration::from_secs(300),
+                run_chase(cfg, WireFormat::Postcard),
+            )
+            .await
+            .expect("the run finished in time")
+            .expect("the run succeeded")
+        });
+        let a = s.agents[0].allocator.as_ref().expect("the allocator ran");
+        let fast = remote_share(&a.remote_by_second, 1, 8);
+        let slow = remote_share(&a.remote_by_second, 10, 16);
+        eprintln!("{scenario}: remote share {fast:.3} on the fast link, {slow:.3} after the rise");
+        assert!(fast >= 0.3, "{scenario}: fast link, remote share {fast}");
+        assert!(slow <= 0.1, "{scenario}: slow link, remote share {slow}");
+        // Small horizons stayed onboard, and the node did solve.
+        let small = a
+            .remote_choices
+            .get(&atoc_protocol::Horizon::new(10).unwrap());
+        assert!(
+            small.is_none_or(|&n| n == 0),
+            "{scenario}: N = 10 went remote"
+        );
+        assert!(s.remote_solves > 0, "{scenario}: no remote solve used");
+    }
+}
