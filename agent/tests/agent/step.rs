@@ -113,9 +113,13 @@ pub(crate) fn onboard_step(c: &mut AgentCore, k: u64, clock: &dyn Clock) -> Step
 
 /// A clock that advances by `step` on every reading: the agent reads it twice per onboard
 /// solve, so the measured solve time is exactly `step`.
+/// A clock on which every solve takes `step`: the first read after [`StepClock::begin`] is
+/// the solve's start, every later one is `step` after it (a budgeted solve reads the clock
+/// once per iteration, so a clock that moved on every read would make the solve longer).
 struct StepClock {
     t: Cell<f64>,
     step: Cell<f64>,
+    started: Cell<bool>,
 }
 
 impl StepClock {
@@ -123,15 +127,25 @@ impl StepClock {
         Self {
             t: Cell::new(0.0),
             step: Cell::new(step),
+            started: Cell::new(false),
+        }
+    }
+
+    /// The next read starts a new solve.
+    fn begin(&self) {
+        if self.started.replace(false) {
+            self.t.set(self.t.get() + self.step.get());
         }
     }
 }
 
 impl Clock for StepClock {
     fn now_s(&self) -> f64 {
-        let t = self.t.get();
-        self.t.set(t + self.step.get());
-        t
+        if self.started.replace(true) {
+            self.t.get() + self.step.get()
+        } else {
+            self.t.get()
+        }
     }
 }
 
@@ -351,6 +365,7 @@ fn the_held_sequence_is_applied_when_the_fresh_solution_is_late() {
     let mut c = core(cfg);
     let clock = StepClock::new(0.005);
     feed_near(&mut c, 0);
+    clock.begin();
     let out0 = onboard_step(&mut c, 0, &clock);
     assert_eq!(out0.decision.outcome, DecisionOutcome::Fresh);
     assert_eq!(out0.cmd.delay_ns, 5_000_000);
@@ -366,6 +381,7 @@ fn the_held_sequence_is_applied_when_the_fresh_solution_is_late() {
     // Tick 1: the solve takes 50 ms > T_s: hold element 1 of the tick-0 sequence.
     clock.step.set(0.050);
     feed_near(&mut c, 1);
+    clock.begin();
     let out1 = onboard_step(&mut c, 1, &clock);
     assert_eq!(out1.decision.outcome, DecisionOutcome::HeldPrevious);
     assert_eq!(
@@ -389,6 +405,7 @@ fn the_held_sequence_is_applied_when_the_fresh_solution_is_late() {
 
     // Tick 2, late again: element 1 of the tick-1 sequence.
     feed_near(&mut c, 2);
+    clock.begin();
     let out2 = onboard_step(&mut c, 2, &clock);
     assert_eq!(out2.decision.outcome, DecisionOutcome::HeldPrevious);
     assert_eq!(
@@ -398,6 +415,7 @@ fn the_held_sequence_is_applied_when_the_fresh_solution_is_late() {
     // In time again: fresh.
     clock.step.set(0.010);
     feed_near(&mut c, 3);
+    clock.begin();
     let out3 = onboard_step(&mut c, 3, &clock);
     assert_eq!(out3.decision.outcome, DecisionOutcome::Fresh);
     assert_eq!(out3.cmd.delay_ns, 10_000_000);
