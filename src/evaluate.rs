@@ -79,7 +79,7 @@ impl Leg {
 /// The figures, each with its target.
 #[derive(Debug, Serialize)]
 pub struct Figures {
-    /// (J_allocator − J_oracle) / J_oracle over the run (target ≤ 0.05).
+    /// (J_allocator − J_oracle) / J_oracle over the run (target ≤ [`REGRET_GOAL`]).
     pub regret_fraction: f64,
     /// 1 − solve time(allocator) / solve time(always N_max) (target ≥ 0.5).
     pub solver_time_saved_fraction: f64,
@@ -99,6 +99,9 @@ pub struct Evaluation {
     pub legs: Vec<Leg>,
     pub figures: Figures,
 }
+
+/// Issue 10's goal for the regret against the oracle (the thesis aimed at 5 %).
+const REGRET_GOAL: f64 = 0.25;
 
 pub fn run(args: &EvaluateArgs) -> Result<()> {
     let mut base = run::resolve_config(&RunArgs {
@@ -153,13 +156,14 @@ pub fn run(args: &EvaluateArgs) -> Result<()> {
         regret_fraction: regret,
         solver_time_saved_fraction: saved,
         tracking_ratio: tracking,
-        regret_ok: regret <= 0.05,
+        regret_ok: regret <= REGRET_GOAL,
         time_saved_ok: saved >= 0.5,
         tracking_ok: tracking <= 1.1,
     };
     println!(
-        "regret {:.2} % (≤ 5 %: {}), solver time saved {:.1} % (≥ 50 %: {}), tracking {:.3}x of always N={n_max} (≤ 1.1: {})",
+        "regret {:.2} % (≤ {:.0} %: {}), solver time saved {:.1} % (≥ 50 %: {}), tracking {:.3}x of always N={n_max} (≤ 1.1: {})",
         regret * 100.0,
+        REGRET_GOAL * 100.0,
         figures.regret_ok,
         saved * 100.0,
         figures.time_saved_ok,

@@ -3,7 +3,7 @@
 use atoc_bus::ServiceArgs;
 use clap::Args;
 
-use crate::config::{AgentConfig, PlacementMode};
+use crate::config::{AgentConfig, PlacementMode, PolicyKind};
 use crate::error::AgentError;
 
 /// Flags that override fields of the config file.
@@ -22,10 +22,11 @@ pub struct AgentOverrides {
 /// The fixed policy's flags, shared by `agent` and `atoc run`.
 #[derive(Debug, Clone, Default, PartialEq, Args)]
 pub struct PolicyOverrides {
-    /// onboard | remote | remote_with_fallback (overrides policy.placement).
+    /// onboard | remote | remote_with_fallback (overrides policy.placement; runs the fixed
+    /// policy).
     #[arg(long)]
     pub placement: Option<PlacementMode>,
-    /// Horizon N (overrides policy.horizon).
+    /// Horizon N (overrides policy.horizon; runs the fixed policy).
     #[arg(long)]
     pub horizon: Option<usize>,
 }
@@ -43,12 +44,16 @@ impl AgentOverrides {
 }
 
 impl PolicyOverrides {
+    /// A horizon or a placement given on the command line is the fixed policy's: it would
+    /// mean nothing to the allocator, which chooses both itself.
     pub fn apply(&self, cfg: &mut AgentConfig) {
         if let Some(p) = self.placement {
             cfg.policy.placement = p;
+            cfg.policy.kind = PolicyKind::Fixed;
         }
         if let Some(n) = self.horizon {
             cfg.policy.horizon = n;
+            cfg.policy.kind = PolicyKind::Fixed;
         }
     }
 }

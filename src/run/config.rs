@@ -113,7 +113,6 @@ mod tests {
     /// problem: a change of the NMPC, the robot or the CPU factor must retrain them, and this
     /// test is what says so.
     #[test]
-    #[ignore = "models/*.json are placeholders until trained (models/README.md)"]
     fn the_shipped_models_fit_the_shipped_run_config() {
         let base = RunConfig::from_toml_str(DEFAULT_RUN_TOML).unwrap();
         assert_eq!(base.agent.policy.allocator.model, BUILTIN_MODEL);

@@ -131,6 +131,8 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
         cfg.world_sim.clock = atoc_protocol::ClockMode::Realtime;
         cfg.agent.clock = atoc_protocol::ClockMode::Realtime;
     }
+    // --horizon/--placement run the fixed policy unless --policy says otherwise.
+    args.agent.apply(&mut cfg.agent);
     if let Some(p) = &args.policy {
         cfg.agent.policy.kind = serde_json::from_value(serde_json::Value::String(p.clone()))
             .with_context(|| format!("policy {p:?}: expected fixed or allocator"))?;
@@ -142,7 +144,6 @@ pub fn resolve_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     if args.audit {
         cfg.agent.policy.allocator.audit = true;
     }
-    args.agent.apply(&mut cfg.agent);
     if let Some(d) = args.chase.duration_s {
         cfg.world_sim.duration_s = Some(d);
     }

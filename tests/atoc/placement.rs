@@ -17,7 +17,6 @@ fn remote_share(by_second: &[[u64; 2]], from: usize, to: usize) -> f64 {
 }
 
 #[test]
-#[ignore = "needs the trained slow-sbc model in models/ (models/README.md)"]
 fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
     let _one_at_a_time = crate::common::procs::serial();
     let rise_s = 8.0;
