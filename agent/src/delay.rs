@@ -80,6 +80,19 @@ impl DelayEstimator {
         fold(&mut self.links, self.alpha, node.clone(), transport_s);
     }
 
+    /// As [`Self::record_link`] for a reply that missed its deadline (or never came): the
+    /// link is at least that slow now, so the estimate jumps to `transport_s` at once instead
+    /// of creeping toward it (an EWMA at α = 0.2 would send five more requests into a link
+    /// that just slowed past the budget).
+    pub fn record_link_late(&mut self, node: &Id, transport_s: f64) {
+        fold(&mut self.links, self.alpha, node.clone(), transport_s);
+        if let Some(m) = self.links.get_mut(node)
+            && transport_s.is_finite()
+        {
+            *m = m.max(transport_s);
+        }
+    }
+
     /// The running transport estimate of `node`; before any sample, the modeled transport.
     pub fn link_s(&self, node: &Id) -> f64 {
         self.links

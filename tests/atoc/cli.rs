@@ -219,14 +219,37 @@ fn bench_json_lines_have_the_documented_fields() {
         "2",
         "--python",
         "/nonexistent/python3",
+        "--suite-count",
+        "3",
+        "--suite-repeats",
+        "1",
     ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("ipopt skipped"), "{stderr}");
-    let rows: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+    let all: Vec<Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).expect("a JSON object per line"))
         .collect();
+    // The cold-start suite's rows: our single and multi start, and the reference's best of
+    // three starts, each over the 3 instances.
+    let (suite, rows): (Vec<Value>, Vec<Value>) =
+        all.into_iter().partition(|r| r.get("starts").is_some());
+    let starts: Vec<&str> = suite
+        .iter()
+        .map(|r| r["starts"].as_str().unwrap())
+        .collect();
+    assert_eq!(starts, ["single", "multi", "best3"], "{suite:?}");
+    let no_worse = |r: &Value| r["no_worse"].as_u64().unwrap();
+    for r in &suite {
+        assert_eq!(r["instances"], 3, "{r}");
+        assert_eq!(r["horizon"], 100, "{r}");
+        assert!(no_worse(r) <= 3, "{r}");
+        assert!(num(r, "p50_ms") <= num(r, "p99_ms") && num(r, "p99_ms") <= num(r, "max_ms"));
+    }
+    // The multi-start keeps the thesis start's result when it is the best: never worse.
+    assert!(no_worse(&suite[1]) >= no_worse(&suite[0]), "{suite:?}");
+    assert_eq!(no_worse(&suite[2]), 3, "the reference is its own best");
     // ours and panoc, cold and warm.
     assert_eq!(rows.len(), 4, "{rows:?}");
     for r in &rows {

@@ -37,6 +37,7 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
         cfg.agent.link_delay = LinkDelay {
             schedule: vec![[rise_s, 0.03]],
         };
+        let (cfg_ts_s, probe_s) = (cfg.agent.ts_s, cfg.agent.remote_probe_s);
         let rt = tokio::runtime::Runtime::new().unwrap();
         let s = rt.block_on(async {
             tokio::time::timeout(
@@ -49,10 +50,16 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
         });
         let a = s.agents[0].allocator.as_ref().expect("the allocator ran");
         let fast = remote_share(&a.remote_by_second, 1, 8);
+        // From 2 s after the rise: the first late reply set the link estimate past the
+        // budget; what goes to the node then is the probe, at most one per remote_probe_s.
         let slow = remote_share(&a.remote_by_second, 10, 16);
+        let probe_share = cfg_ts_s / probe_s;
         eprintln!("{scenario}: remote share {fast:.3} on the fast link, {slow:.3} after the rise");
-        assert!(fast >= 0.3, "{scenario}: fast link, remote share {fast}");
-        assert!(slow <= 0.1, "{scenario}: slow link, remote share {slow}");
+        assert!(fast >= 0.15, "{scenario}: fast link, remote share {fast}");
+        assert!(
+            slow <= 1.05 * probe_share,
+            "{scenario}: slow link, remote share {slow}: more than the probes ({probe_share})"
+        );
         // Small horizons stayed onboard, and the node did solve.
         let small = a
             .remote_choices

@@ -142,6 +142,7 @@ fn the_compute_node_solves_the_agents_problem() {
     );
 
     let mut cfg = config("hover_line", 4.0, 3, true);
+    cfg.agent.policy.kind = atoc_agent::PolicyKind::Fixed;
     cfg.agent.policy.placement = atoc_agent::PlacementMode::RemoteWithFallback;
     let s = chase(cfg, WireFormat::Postcard);
     let pool = s.compute_node.pool.as_ref().expect("a pool report");

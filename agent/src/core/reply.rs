@@ -41,7 +41,7 @@ impl RemoteJudge<'_> {
             }
             RemoteAttempt::NoReply { node, waited_s } => {
                 let lost = self.timing.lost_s(waited_s, false, self.deadline_s);
-                self.delays.record_link(&node, lost);
+                self.delays.record_link_late(&node, lost);
                 (node, Some(FallbackReason::NoReply), lost, None)
             }
             RemoteAttempt::Failed {
@@ -100,11 +100,12 @@ impl RemoteJudge<'_> {
                 let total =
                     timing.remote_s(round_trip_s, status.solve_time_s, n, status.iterations);
                 self.delays.record_remote(n, total);
-                self.delays.record_link(node, total - node_s);
                 if total > self.deadline_s {
+                    self.delays.record_link_late(node, total - node_s);
                     let lost = timing.lost_s(round_trip_s, false, self.deadline_s);
                     return (Some(FallbackReason::Late), lost, None);
                 }
+                self.delays.record_link(node, total - node_s);
                 let solution = FreshSolution {
                     inputs,
                     cost,

@@ -2,8 +2,8 @@
 //! overrides over it.
 
 use atoc_agent::{
-    AgentConfig, AgentError, AgentOverrides, ConfigError, PlacementMode, PolicyOverrides,
-    TimingMode,
+    AgentConfig, AgentError, AgentOverrides, ConfigError, PlacementMode, PolicyKind,
+    PolicyOverrides, TimingMode,
 };
 use atoc_bus::{ConfigFileError, ServiceArgs, ZenohArgs};
 use atoc_protocol::{ClockMode, WireFormat};
@@ -164,7 +164,14 @@ fn the_command_line_overrides_the_file_and_the_result_is_checked() {
         "the system file's problem"
     );
     assert_eq!(expected.cpu_factor, 5.0, "the system file's robot");
+    assert_eq!(
+        expected.policy.kind,
+        PolicyKind::Allocator,
+        "the system file's policy"
+    );
     expected.policy.placement = PlacementMode::RemoteWithFallback;
+    // A placement on the command line is the fixed policy's.
+    expected.policy.kind = PolicyKind::Fixed;
     expected.clock = atoc_protocol::ClockMode::Realtime;
     assert_eq!(cfg, expected);
     // An override the config refuses is refused with its field named.

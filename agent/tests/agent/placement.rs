@@ -37,6 +37,30 @@ fn link_estimates_are_an_ewma_per_live_node() {
 }
 
 #[test]
+fn a_late_reply_sets_the_link_estimate_at_once_and_a_fast_one_brings_it_down_gradually() {
+    let cfg = AgentConfig::default();
+    let alpha = cfg.delay_smoothing;
+    let mut d = DelayEstimator::new(&cfg);
+    d.set_live(&[id("a")]);
+    d.record_link(&id("a"), 0.001);
+    // Late: at least the late transport at once (an EWMA step would give 1 ms + α·29 ms).
+    d.record_link_late(&id("a"), 0.030);
+    assert_eq!(d.link_s(&id("a")), 0.030);
+    // A late sample below the estimate is folded like any other.
+    d.record_link_late(&id("a"), 0.020);
+    let folded = (1.0 - alpha) * 0.030 + alpha * 0.020;
+    assert!((d.link_s(&id("a")) - folded).abs() < 1e-15);
+    // Replies in time fold it back down, one EWMA step each.
+    d.record_link(&id("a"), 0.001);
+    let down = (1.0 - alpha) * folded + alpha * 0.001;
+    assert!((d.link_s(&id("a")) - down).abs() < 1e-15);
+    // The first sample of a node, late, is taken as is; NaN is ignored.
+    d.record_link_late(&id("b"), 0.025);
+    d.record_link_late(&id("b"), f64::NAN);
+    assert_eq!(d.link_s(&id("b")), 0.025);
+}
+
+#[test]
 fn the_injected_delay_is_a_step_schedule_in_simulated_time() {
     let l = LinkDelay {
         schedule: vec![[1.0, 0.01], [2.5, 0.03]],
