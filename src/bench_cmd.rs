@@ -147,7 +147,7 @@ pub struct NmpcBenchArgs {
     #[arg(long, default_value = "ipopt")]
     pub suite_reference: String,
     /// A stored suite reference, used when it is for the same seed, horizon and problem
-    /// [default: instances/cold-suite-ipopt.json of this package].
+    /// [default: bench/reference/cold-suite-ipopt.json of this package].
     #[arg(long)]
     pub suite_reference_file: Option<PathBuf>,
     /// Write the suite reference used to this file.

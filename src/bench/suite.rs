@@ -91,7 +91,7 @@ impl Reference {
 pub fn default_reference_file() -> PathBuf {
     PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/instances/cold-suite-ipopt.json"
+        "/bench/reference/cold-suite-ipopt.json"
     ))
 }
 
