@@ -229,7 +229,8 @@ pub struct AgentConfig {
     /// robot's processor; a small onboard CPU is slower by this factor).
     pub cpu_factor: f64,
     /// A named onboard processor (`pi4`, `slow-sbc`: [`CpuProfile`]); sets `cpu_factor`, which
-    /// must then be left out (or equal).
+    /// must then be left out (or equal), and the allocator's `c_ext` unless the file sets
+    /// another than Table 8.4's (the same as `--cpu-profile`).
     pub cpu_profile: Option<CpuProfile>,
     pub timing: TimingMode,
     pub modeled: ModeledTiming,
@@ -302,8 +303,9 @@ impl AgentConfig {
         Ok(cfg)
     }
 
-    /// Sets `cpu_factor` from `cpu_profile`; a `cpu_factor` other than its default 1 that
-    /// disagrees with the profile is refused (the two name one processor).
+    /// Sets `cpu_factor` (and `c_ext`, see [`Self::cpu_profile`]) from `cpu_profile`; a
+    /// `cpu_factor` other than its default 1 that disagrees with the profile is refused (the
+    /// two name one processor).
     pub fn apply_cpu_profile(&mut self) -> Result<(), ConfigError> {
         if let Some(p) = self.cpu_profile {
             if self.cpu_factor != 1.0 && self.cpu_factor != p.cpu_factor() {
@@ -318,6 +320,12 @@ impl AgentConfig {
                 });
             }
             self.cpu_factor = p.cpu_factor();
+            // The profile's offload penalty, unless the file chose its own: without it a
+            // `slow-sbc` robot would price every offload at Table 8.4's 200 and never make one.
+            let w = &mut self.policy.allocator.weights;
+            if w.c_ext == SelectionWeights::default().c_ext {
+                w.c_ext = p.c_ext();
+            }
         }
         Ok(())
     }

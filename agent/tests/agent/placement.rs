@@ -97,6 +97,16 @@ fn the_injected_delay_is_a_step_schedule_in_simulated_time() {
 fn a_cpu_profile_sets_the_cpu_factor_and_refuses_a_contradiction() {
     let cfg = AgentConfig::from_toml_str("cpu_profile = \"slow-sbc\"").unwrap();
     assert_eq!(cfg.cpu_factor, CpuProfile::SlowSbc.cpu_factor());
+    // Its offload penalty too, as `--cpu-profile` sets it; one the file sets is kept.
+    assert_eq!(
+        cfg.policy.allocator.weights.c_ext,
+        CpuProfile::SlowSbc.c_ext()
+    );
+    let own = AgentConfig::from_toml_str(
+        "cpu_profile = \"slow-sbc\"\n[policy.allocator.weights]\nc_ext = 40.0",
+    )
+    .unwrap();
+    assert_eq!(own.policy.allocator.weights.c_ext, 40.0);
     let same = format!(
         "cpu_profile = \"pi4\"\ncpu_factor = {:?}",
         CpuProfile::Pi4.cpu_factor()
