@@ -309,15 +309,7 @@ impl AgentConfig {
     pub fn apply_cpu_profile(&mut self) -> Result<(), ConfigError> {
         if let Some(p) = self.cpu_profile {
             if self.cpu_factor != 1.0 && self.cpu_factor != p.cpu_factor() {
-                return Err(ConfigError::Invalid {
-                    field: "cpu_factor",
-                    reason: format!(
-                        "{} but cpu_profile {} stands for {}: set one of them",
-                        self.cpu_factor,
-                        p.name(),
-                        p.cpu_factor()
-                    ),
-                });
+                return Err(self.profile_conflict(p));
             }
             self.cpu_factor = p.cpu_factor();
             // The profile's offload penalty, unless the file chose its own: without it a
@@ -328,6 +320,19 @@ impl AgentConfig {
             }
         }
         Ok(())
+    }
+
+    /// `cpu_factor` and `cpu_profile` name different processors.
+    fn profile_conflict(&self, p: CpuProfile) -> ConfigError {
+        ConfigError::Invalid {
+            field: "cpu_factor",
+            reason: format!(
+                "{} but cpu_profile {} stands for {}: set one of them",
+                self.cpu_factor,
+                p.name(),
+                p.cpu_factor()
+            ),
+        }
     }
 
     pub fn robot_id(&self) -> Result<Id, ConfigError> {
@@ -378,15 +383,7 @@ impl AgentConfig {
         if let Some(p) = self.cpu_profile
             && self.cpu_factor != p.cpu_factor()
         {
-            return Err(ConfigError::Invalid {
-                field: "cpu_factor",
-                reason: format!(
-                    "{} but cpu_profile {} stands for {}: set one of them",
-                    self.cpu_factor,
-                    p.name(),
-                    p.cpu_factor()
-                ),
-            });
+            return Err(self.profile_conflict(p));
         }
         self.link_delay.validate()?;
         positive("camera_wait_s", self.camera_wait_s)?;

@@ -3,7 +3,7 @@
 //! to the compute node while the link is fast and keeps them onboard once its measured round
 //! trip rises (lockstep, modeled timing with an injected link delay).
 
-use atoc::run::{ChaseArgs, RunArgs, resolve_config, run_chase};
+use atoc::run::{ChaseArgs, RunArgs, resolve_config};
 use atoc_agent::{CpuProfile, LinkDelay};
 use atoc_protocol::WireFormat;
 
@@ -38,16 +38,7 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
             schedule: vec![[rise_s, 0.03]],
         };
         let (cfg_ts_s, probe_s) = (cfg.agent.ts_s, cfg.agent.remote_probe_s);
-        let rt = tokio::runtime::Runtime::new().unwrap();
-        let s = rt.block_on(async {
-            tokio::time::timeout(
-                std::time::Duration::from_secs(300),
-                run_chase(cfg, WireFormat::Postcard),
-            )
-            .await
-            .expect("the run finished in time")
-            .expect("the run succeeded")
-        });
+        let s = crate::run::chase(cfg, WireFormat::Postcard);
         let a = s.agents[0].allocator.as_ref().expect("the allocator ran");
         let fast = remote_share(&a.remote_by_second, 1, 8);
         // From 2 s after the rise: the first late reply set the link estimate past the

@@ -18,7 +18,8 @@ fn config(scenario: &str, duration_s: f64, seed: u64, modeled: bool) -> RunConfi
     .expect("config")
 }
 
-fn chase(cfg: RunConfig, format: WireFormat) -> atoc::run::RunSummary {
+/// One in-process chase, under a timeout (shared by the scenario and placement tests).
+pub(crate) fn chase(cfg: RunConfig, format: WireFormat) -> atoc::run::RunSummary {
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async {
         tokio::time::timeout(std::time::Duration::from_secs(120), run_chase(cfg, format))

@@ -3,7 +3,7 @@
 //! at the end of the descent. The figures of docs/scenarios.md come from the release build;
 //! here only what must hold on any machine is asserted.
 
-use atoc::run::{ChaseArgs, RunArgs, RunSummary, resolve_config, run_chase};
+use atoc::run::{ChaseArgs, RunArgs, RunSummary, resolve_config};
 use atoc_protocol::WireFormat;
 use atoc_world_sim::Scenario;
 
@@ -18,16 +18,7 @@ fn chase(scenario: &str, duration_s: Option<f64>) -> RunSummary {
         ..RunArgs::default()
     })
     .expect("config");
-    let rt = tokio::runtime::Runtime::new().unwrap();
-    rt.block_on(async {
-        tokio::time::timeout(
-            std::time::Duration::from_secs(300),
-            run_chase(cfg, WireFormat::Postcard),
-        )
-        .await
-        .expect("the run finished in time")
-        .expect("the run succeeded")
-    })
+    crate::run::chase(cfg, WireFormat::Postcard)
 }
 
 #[test]
