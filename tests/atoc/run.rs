@@ -47,7 +47,14 @@ fn the_robot_chases_the_quadrotor() {
     let s = chase(config("hover_line", 15.0, 1, true), WireFormat::Postcard);
     assert_eq!(s.steps, 376, "15 s at Ts = 0.04 s");
     assert_eq!(s.missed_deadlines, 0);
-    assert_eq!(s.onboard_solves, s.steps, "one onboard solve per period");
+    // One solve per period: onboard, or on the node when the allocator predicts an onboard
+    // N = 100 past T_ext (a few periods on pi4).
+    assert_eq!(
+        s.onboard_solves + s.remote_solves,
+        s.steps,
+        "one solve per period"
+    );
+    assert!(s.onboard_solves > s.steps / 2, "pi4 solves mostly onboard");
     assert_eq!(s.rejected_messages, 0);
     assert!(
         s.position_error_rms_m < 0.05,

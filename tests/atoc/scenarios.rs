@@ -49,6 +49,14 @@ fn every_builtin_scenario_runs_and_is_scored_with_its_landing() {
             "{name}: position RMS {} m",
             score.position_error_rms_m
         );
+        // The heading follows the target's direction of motion (the figures are 0.06-0.11
+        // rad with the shipped target estimate; the earlier, slower one gave up to 0.33 on
+        // the scenarios with dwells and corners).
+        assert!(
+            score.heading_error_rms_rad < 0.2,
+            "{name}: heading RMS {} rad",
+            score.heading_error_rms_rad
+        );
 
         // The landing: scored once, at the first truth sample at or after touchdown.
         let landing = s
