@@ -114,7 +114,7 @@ pub mod target;
 pub mod warm;
 
 pub use atoc_control::{DdrModel, DdrState};
-pub use budget::Budget;
+pub use budget::{Budget, PACE_MARGIN};
 pub use clock::{Clock, NoClock};
 pub use config::{HessianMode, NmpcConfig, NmpcWeights};
 pub use cost_function::CostFunction;

@@ -13,16 +13,56 @@ use atoc_protocol::Horizon;
 
 use crate::config::{AgentConfig, TimingMode};
 
+/// The slowest recent pace of an onboard iteration per stage on this machine's clock
+/// (measured timing), the prior of the next solve's budget: a budget that allows one
+/// iteration must know how long one takes before it begins (the timing model's pace is the
+/// reference machine's, about half of what a loaded 2-core host shows at N = 100). An
+/// iteration's cost is linear in N, so the frequent short solves price a rare long one.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Pace {
+    per_stage_s: f64,
+}
+
+/// Each solve forgets this share of the slowest pace seen (about 20 solves to halve it).
+const PACE_DECAY: f64 = 0.965;
+
+impl Pace {
+    /// A solve at `horizon` took `measured_s` for `iterations` (its set-up counted as one).
+    pub fn record(&mut self, horizon: Horizon, measured_s: f64, iterations: u32) {
+        let per = measured_s / ((f64::from(iterations) + 1.0) * f64::from(horizon.get()));
+        if per.is_finite() && per >= 0.0 {
+            self.per_stage_s = (self.per_stage_s * PACE_DECAY).max(per);
+        }
+    }
+
+    /// The prior at `horizon`, once a solve was seen.
+    pub fn prior_s(&self, horizon: Horizon) -> Option<f64> {
+        (self.per_stage_s > 0.0).then(|| self.per_stage_s * f64::from(horizon.get()))
+    }
+}
+
 /// The budget of an onboard solve at `horizon` after `lost_s`; `None` when not even a solve
-/// without iterations fits (the agent then holds its sequence).
-pub(crate) fn onboard(cfg: &AgentConfig, horizon: Horizon, lost_s: f64) -> Option<Budget> {
+/// without iterations fits (the agent then holds its sequence). `pace_s` is the measured
+/// prior of an iteration's time ([`Pace`]); the timing model's stands in without one.
+pub(crate) fn onboard(
+    cfg: &AgentConfig,
+    horizon: Horizon,
+    lost_s: f64,
+    pace_s: Option<f64>,
+) -> Option<Budget> {
+    // `f64::max` would turn a NaN `lost_s` into 0, i.e. a whole period.
+    if lost_s.is_nan() {
+        return None;
+    }
     let left_s = cfg.ts_s - lost_s.max(0.0) - cfg.deadline_margin_s;
     if left_s.is_nan() || left_s <= 0.0 {
         return None;
     }
     let machine_s = left_s / cfg.cpu_factor;
     match cfg.timing {
-        TimingMode::Measured => Some(Budget::time_s(machine_s)),
+        TimingMode::Measured => Some(Budget::time_s(machine_s).with_iteration_s(
+            pace_s.unwrap_or(cfg.modeled.per_stage_iteration_s * f64::from(horizon.get())),
+        )),
         TimingMode::Modeled => {
             let m = &cfg.modeled;
             if m.solve_s(horizon, 0) > machine_s {
@@ -69,9 +109,10 @@ mod tests {
                 let Some(Budget {
                     iterations: Some(it),
                     time_s: None,
-                }) = onboard(&c, h, lost)
+                    ..
+                }) = onboard(&c, h, lost, None)
                 else {
-                    panic!("cpu {cpu} lost {lost}: {:?}", onboard(&c, h, lost));
+                    panic!("cpu {cpu} lost {lost}: {:?}", onboard(&c, h, lost, None));
                 };
                 assert!(cpu * c.modeled.solve_s(h, it) <= left, "{cpu} {lost} {it}");
                 assert!(
@@ -86,22 +127,52 @@ mod tests {
     fn measured_budget_is_the_time_left_on_this_machine() {
         let h = Horizon::try_from(30u16).unwrap();
         let c = cfg(TimingMode::Measured, 4.0);
-        let b = onboard(&c, h, 0.01).unwrap();
+        let b = onboard(&c, h, 0.01, None).unwrap();
         let want = (0.04 - 0.01 - 0.002) / 4.0;
         assert!((b.time_s.unwrap() - want).abs() < 1e-15);
         assert_eq!(b.iterations, None);
+        let prior = b.iteration_s.unwrap();
+        assert!((prior - 30.0 * c.modeled.per_stage_iteration_s).abs() < 1e-18);
     }
 
     #[test]
     fn no_budget_when_nothing_fits() {
         let h = Horizon::try_from(100u16).unwrap();
         for t in [TimingMode::Measured, TimingMode::Modeled] {
-            assert_eq!(onboard(&cfg(t, 1.0), h, 0.039), None);
-            assert_eq!(onboard(&cfg(t, 1.0), h, f64::NAN), None);
+            assert_eq!(onboard(&cfg(t, 1.0), h, 0.039, None), None);
+            assert_eq!(onboard(&cfg(t, 1.0), h, f64::NAN, None), None);
         }
         // Modeled: the fixed cost alone over the time left.
         let c = cfg(TimingMode::Modeled, 1e4);
         assert!(1e4 * c.modeled.solve_s(h, 0) > 0.038);
-        assert_eq!(onboard(&c, h, 0.0), None);
+        assert_eq!(onboard(&c, h, 0.0, None), None);
+    }
+
+    #[test]
+    fn the_measured_pace_is_the_prior_and_fades() {
+        let h = Horizon::try_from(100u16).unwrap();
+        let h30 = Horizon::try_from(30u16).unwrap();
+        let c = cfg(TimingMode::Measured, 60.0);
+        let mut pace = Pace::default();
+        assert_eq!(pace.prior_s(h), None, "nothing seen yet");
+        // N = 30, 0.27 ms for 2 iterations: 0.09 ms each with the set-up, 3 µs per stage.
+        pace.record(h30, 2.7e-4, 2);
+        let p = pace.prior_s(h).unwrap();
+        assert!((p - 3e-4).abs() < 1e-15, "N = 100 priced from N = 30: {p}");
+        let b = onboard(&c, h, 0.02, pace.prior_s(h)).unwrap();
+        assert_eq!(b.iteration_s, Some(p));
+        // A faster solve does not lower it at once; the slow one fades.
+        pace.record(h, 1e-4, 1);
+        assert!(pace.prior_s(h).unwrap() > 2.8e-4);
+        for _ in 0..200 {
+            pace.record(h, 1e-4, 1);
+        }
+        assert!((pace.prior_s(h).unwrap() - 5e-5).abs() < 1e-12);
+        pace.record(h, f64::NAN, 0);
+        pace.record(h, -1.0, 0);
+        assert!(
+            (pace.prior_s(h).unwrap() - 5e-5).abs() < 1e-12,
+            "bad readings ignored"
+        );
     }
 }

@@ -85,6 +85,8 @@ pub struct AgentCore {
     model: DdrModel,
     solver: NmpcSolver,
     delays: DelayEstimator,
+    /// Measured onboard iteration times, the priors of the budgets.
+    pace: budget::Pace,
     timing: TimingModel,
     gate: RemoteGate,
     /// The camera estimates are too old to act on (logged on the change).
@@ -119,6 +121,7 @@ impl AgentCore {
             remote_deadline_ns: s_to_ns(cfg.remote_deadline_s),
             problem: cfg.nmpc.problem_fingerprint(&cfg.ddr),
             delays: DelayEstimator::new(&cfg),
+            pace: budget::Pace::default(),
             timing: TimingModel::new(&cfg),
             gate: RemoteGate::new(&cfg),
             camera_stale: false,
@@ -501,7 +504,7 @@ impl AgentCore {
         };
         // What is left of the period bounds the solve (module `budget`): a solve cannot
         // make the command late.
-        let Some(budget) = budget::onboard(&self.cfg, n, lost_s) else {
+        let Some(budget) = budget::onboard(&self.cfg, n, lost_s, self.pace.prior_s(n)) else {
             self.tally.report.budget_skips += 1;
             tracing::debug!(horizon = %n, lost_s, "no time left for an onboard solve");
             return None;
@@ -527,6 +530,7 @@ impl AgentCore {
                     self.tally.report.budget_stops += 1;
                 }
                 let t = self.timing.onboard_s(measured_s, n, sol.status.iterations);
+                self.pace.record(n, measured_s, sol.status.iterations);
                 self.tally.onboard_times.push(n, t);
                 self.delays.record_onboard(n, t);
                 Some(FreshSolution {
