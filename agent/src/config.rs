@@ -303,6 +303,14 @@ impl AgentConfig {
         Ok(cfg)
     }
 
+    /// Runs on processor `p` whatever the file said (a command-line `--cpu-profile`): its
+    /// `cpu_factor` and its offload penalty `c_ext`.
+    pub fn set_cpu_profile(&mut self, p: CpuProfile) {
+        self.cpu_profile = Some(p);
+        self.cpu_factor = p.cpu_factor();
+        self.policy.allocator.weights.c_ext = p.c_ext();
+    }
+
     /// Sets `cpu_factor` (and `c_ext`, see [`Self::cpu_profile`]) from `cpu_profile`; a
     /// `cpu_factor` other than its default 1 that disagrees with the profile is refused (the
     /// two name one processor).

@@ -66,10 +66,7 @@ impl RunConfig {
     /// built-in one is in use, and its offload penalty `c_ext`
     /// ([`atoc_agent::CpuProfile::c_ext`]).
     pub fn with_cpu_profile(mut self, p: atoc_agent::CpuProfile) -> Self {
-        let a = &mut self.agent;
-        a.cpu_profile = Some(p);
-        a.cpu_factor = p.cpu_factor();
-        a.policy.allocator.weights.c_ext = p.c_ext();
+        self.agent.set_cpu_profile(p);
         self
     }
 
