@@ -63,23 +63,19 @@ impl Budget {
     }
 
     pub fn validate(&self) -> Result<(), NmpcError> {
-        if let Some(t) = self.time_s
-            && !(t.is_finite() && t >= 0.0)
-        {
-            return Err(NmpcError::BadSetting {
-                name: "budget.time_s",
-                value: t,
-                why: "must be finite and non-negative",
-            });
-        }
-        if let Some(t) = self.iteration_s
-            && !(t.is_finite() && t >= 0.0)
-        {
-            return Err(NmpcError::BadSetting {
-                name: "budget.iteration_s",
-                value: t,
-                why: "must be finite and non-negative",
-            });
+        for (name, v) in [
+            ("budget.time_s", self.time_s),
+            ("budget.iteration_s", self.iteration_s),
+        ] {
+            if let Some(t) = v
+                && !(t.is_finite() && t >= 0.0)
+            {
+                return Err(NmpcError::BadSetting {
+                    name,
+                    value: t,
+                    why: "must be finite and non-negative",
+                });
+            }
         }
         Ok(())
     }

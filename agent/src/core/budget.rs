@@ -55,7 +55,7 @@ pub(crate) fn onboard(
         return None;
     }
     let left_s = cfg.ts_s - lost_s.max(0.0) - cfg.deadline_margin_s;
-    if left_s.is_nan() || left_s <= 0.0 {
+    if left_s <= 0.0 {
         return None;
     }
     let machine_s = left_s / cfg.cpu_factor;
