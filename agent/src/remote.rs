@@ -86,9 +86,7 @@ impl NodeDirectory {
         }
         best.map(|(id, _)| id.clone())
     }
-}
 
-impl NodeDirectory {
     /// [`Self::pick`], unless a live node with a free worker (load < 1 or unreported) has a
     /// transport estimate `link_s` shorter by more than 10 %: then that one.
     pub fn pick_fastest(&mut self, link_s: impl Fn(&Id) -> f64) -> Option<Id> {

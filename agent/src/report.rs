@@ -198,6 +198,10 @@ pub struct AgentReport {
     pub budget_stops: u64,
     #[serde(default)]
     pub budget_skips: u64,
+    /// Onboard fallbacks solved at a shorter horizon than planned, the largest that fitted
+    /// the time the remote attempt left.
+    #[serde(default)]
+    pub fallback_shortened: u64,
     /// Commands or decisions the bus refused to publish.
     pub publish_errors: u64,
     /// Compute time of onboard solves per N (× cpu_factor, or modeled).
@@ -277,14 +281,15 @@ impl fmt::Display for AgentReport {
         let fb = &self.fallbacks;
         writeln!(
             f,
-            "  remote not used: no live node {}, no reply {}, busy {}, rejected {}, late {}, bad reply {}, query error {}",
+            "  remote not used: no live node {}, no reply {}, busy {}, rejected {}, late {}, bad reply {}, query error {}; {} fallbacks at a shorter N",
             fb.no_live_node,
             fb.no_reply,
             fb.busy,
             fb.rejected,
             fb.late,
             fb.bad_reply,
-            fb.query_error
+            fb.query_error,
+            self.fallback_shortened
         )?;
         times(f, "onboard ", &self.onboard_solve_ms)?;
         times(f, "remote", &self.remote_solve_ms)?;

@@ -93,6 +93,8 @@ pub(crate) struct Meter<'a> {
     /// Longest iteration seen, seconds on the clock.
     slowest_s: f64,
     last_s: f64,
+    /// [`PACE_MARGIN`]; a parameter only so the tests can show what it is for.
+    margin: f64,
 }
 
 impl<'a> Meter<'a> {
@@ -107,6 +109,7 @@ impl<'a> Meter<'a> {
             max_time_s: cfg.max_time_s,
             slowest_s: budget.iteration_s.unwrap_or(0.0),
             last_s: t0,
+            margin: PACE_MARGIN,
         }
     }
 
@@ -125,7 +128,7 @@ impl<'a> Meter<'a> {
         let now = self.clock.now_s();
         self.slowest_s = self.slowest_s.max(now - self.last_s);
         self.last_s = now;
-        let end = now - self.t0 + PACE_MARGIN * self.slowest_s;
+        let end = now - self.t0 + self.margin * self.slowest_s;
         if self.budget.time_s.is_some_and(|b| end > b) {
             return Some(ExitReason::BudgetExhausted);
         }
@@ -166,12 +169,22 @@ mod tests {
     /// Runs the meter's loop with the given set-up and iteration times; returns when the
     /// solve ends and how many iterations ran.
     fn run(budget: Budget, setup_s: f64, iterations_s: &[f64]) -> (f64, usize) {
+        run_with_margin(budget, setup_s, iterations_s, PACE_MARGIN)
+    }
+
+    fn run_with_margin(
+        budget: Budget,
+        setup_s: f64,
+        iterations_s: &[f64],
+        margin: f64,
+    ) -> (f64, usize) {
         let cfg = NmpcConfig {
             max_iterations: 10_000,
             ..NmpcConfig::default()
         };
         let clock = Manual(Cell::new(0.0));
         let mut meter = Meter::new(&cfg, budget, &clock, 0.0);
+        meter.margin = margin;
         clock.0.set(setup_s);
         let mut done = 0;
         for d in iterations_s {
@@ -215,20 +228,13 @@ mod tests {
     /// vacuous. And without a prior, the first iteration is begun on the set-up's pace.
     #[test]
     fn the_margin_and_the_prior_are_what_keep_it_in_time() {
-        // Iterations 1.4x slower each time: at pace 1.0 the last check lets one begin that
-        // ends past the budget.
+        // Iterations 1.4x slower each time: with a margin of 1.0 the last check lets one
+        // begin that ends past the budget.
         let times: Vec<f64> = (0..20).map(|k| 0.1 * 1.4_f64.powi(k)).collect();
-        let (end, _) = run(Budget::time_s(1.0).with_iteration_s(0.1), 0.0, &times);
+        let b = Budget::time_s(1.0).with_iteration_s(0.1);
+        let (end, _) = run(b, 0.0, &times);
         assert!(end <= 1.0, "{end}");
-        let mut end_no_margin = 0.0;
-        let mut slowest: f64 = 0.1;
-        for d in &times {
-            if end_no_margin + slowest > 1.0 {
-                break;
-            }
-            end_no_margin += d;
-            slowest = slowest.max(*d);
-        }
+        let (end_no_margin, _) = run_with_margin(b, 0.0, &times, 1.0);
         assert!(end_no_margin > 1.0, "{end_no_margin}");
 
         // A first iteration of 0.5 s after a 0.01 s set-up, budget 0.3 s.

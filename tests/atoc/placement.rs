@@ -1,7 +1,8 @@
 //! Placement follows the measured link (issue 10, part 2): on the `slow-sbc` processor, where
 //! the N = 100 solve no longer fits half a period onboard, the allocator sends large horizons
 //! to the compute node while the link is fast and keeps them onboard once its measured round
-//! trip rises (lockstep, modeled timing with an injected link delay).
+//! trip rises (lockstep, modeled timing with an injected link delay); a late reply falls back
+//! onboard at a horizon that fits.
 
 use atoc::run::{ChaseArgs, RunArgs, resolve_config};
 use atoc_agent::{CpuProfile, LinkDelay};
@@ -60,5 +61,18 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
             "{scenario}: N = 10 went remote"
         );
         assert!(s.remote_solves > 0, "{scenario}: no remote solve used");
+        // The late replies fell back onboard at a horizon that fits what they left (here
+        // N = 100 takes longer than a period onboard), and no command was late.
+        let r = &s.agents[0];
+        assert!(
+            r.fallbacks.late > 0,
+            "{scenario}: no late reply after the rise"
+        );
+        assert!(
+            r.fallback_shortened > 0,
+            "{scenario}: {} late replies, no fallback at a shorter N",
+            r.fallbacks.late
+        );
+        assert_eq!(r.missed_deadlines, 0, "{scenario}");
     }
 }

@@ -41,6 +41,15 @@ impl Pace {
     }
 }
 
+/// What is left of the period for an onboard solve after `lost_s`: `T_s − lost −
+/// deadline_margin_s`; −∞ for a NaN loss (`f64::max` would turn it into 0, a whole period).
+fn time_left_s(cfg: &AgentConfig, lost_s: f64) -> f64 {
+    if lost_s.is_nan() {
+        return f64::NEG_INFINITY;
+    }
+    cfg.ts_s - lost_s.max(0.0) - cfg.deadline_margin_s
+}
+
 /// The budget of an onboard solve at `horizon` after `lost_s`; `None` when not even a solve
 /// without iterations fits (the agent then holds its sequence). `pace_s` is the measured
 /// prior of an iteration's time ([`Pace`]); the timing model's stands in without one.
@@ -50,11 +59,7 @@ pub(crate) fn onboard(
     lost_s: f64,
     pace_s: Option<f64>,
 ) -> Option<Budget> {
-    // `f64::max` would turn a NaN `lost_s` into 0, i.e. a whole period.
-    if lost_s.is_nan() {
-        return None;
-    }
-    let left_s = cfg.ts_s - lost_s.max(0.0) - cfg.deadline_margin_s;
+    let left_s = time_left_s(cfg, lost_s);
     if left_s <= 0.0 {
         return None;
     }
@@ -85,6 +90,34 @@ pub(crate) fn onboard(
             Some(Budget::iterations(it))
         }
     }
+}
+
+/// The horizon of an onboard fallback after `lost_s` spent on a remote attempt: the largest
+/// of the policy's `candidates` up to the `planned` one (itself included) whose expected
+/// onboard time `expected_s` fits in what is left of the period; with none, the smallest of
+/// them. A fallback at the planned N would be stopped by its budget after a few iterations
+/// (on a slow core N = 100 does not fit in a whole period), while a shorter horizon that
+/// fits converges.
+pub(crate) fn fallback_horizon(
+    cfg: &AgentConfig,
+    planned: Horizon,
+    candidates: &[Horizon],
+    lost_s: f64,
+    expected_s: impl Fn(Horizon) -> f64,
+) -> Horizon {
+    let left_s = time_left_s(cfg, lost_s);
+    let usable = || {
+        candidates
+            .iter()
+            .copied()
+            .filter(move |&h| h <= planned)
+            .chain(std::iter::once(planned))
+    };
+    usable()
+        .filter(|&h| expected_s(h) <= left_s)
+        .max()
+        .or_else(|| usable().min())
+        .unwrap_or(planned)
 }
 
 #[cfg(test)]
@@ -146,6 +179,42 @@ mod tests {
         let c = cfg(TimingMode::Modeled, 1e4);
         assert!(1e4 * c.modeled.solve_s(h, 0) > 0.038);
         assert_eq!(onboard(&c, h, 0.0, None), None);
+    }
+
+    fn hs(ns: &[u16]) -> Vec<Horizon> {
+        ns.iter().map(|&n| Horizon::try_from(n).unwrap()).collect()
+    }
+
+    /// The fallback takes the largest candidate that fits what is left, never one above the
+    /// plan, and the smallest when none fits; the time left is `T_s − lost − margin`.
+    #[test]
+    fn the_fallback_is_the_largest_horizon_that_fits() {
+        let c = cfg(TimingMode::Measured, 60.0);
+        let cands = hs(&[10, 30, 60, 100]);
+        // 1 ms per 10 stages: N = 10, 30, 60, 100 take 1, 3, 6, 10 ms.
+        let t = |h: Horizon| 1e-4 * f64::from(h.get());
+        let left = |lost: f64| c.ts_s - lost - c.deadline_margin_s;
+        let h100 = cands[3];
+        for lost in [
+            0.0, 0.0279, 0.028, 0.0319, 0.032, 0.0349, 0.036, 0.0379, 0.039,
+        ] {
+            let got = fallback_horizon(&c, h100, &cands, lost, t);
+            let fits: Vec<_> = cands.iter().filter(|&&h| t(h) <= left(lost)).collect();
+            match fits.last() {
+                Some(&&want) => assert_eq!(got, want, "lost {lost}"),
+                None => assert_eq!(got, cands[0], "lost {lost}: nothing fits"),
+            }
+        }
+        assert_eq!(fallback_horizon(&c, h100, &cands, 0.027, t), cands[3]);
+        assert_eq!(fallback_horizon(&c, h100, &cands, 0.031, t), cands[2]);
+        assert_eq!(fallback_horizon(&c, h100, &cands, 0.0345, t), cands[1]);
+        // Never above the plan, and the plan itself counts when it is not a candidate.
+        assert_eq!(fallback_horizon(&c, cands[1], &cands, 0.0, t), cands[1]);
+        let h45 = Horizon::try_from(45u16).unwrap();
+        assert_eq!(fallback_horizon(&c, h45, &cands, 0.0, t), h45);
+        assert_eq!(fallback_horizon(&c, h45, &[], 0.039, t), h45);
+        // A NaN loss fits nothing: the smallest.
+        assert_eq!(fallback_horizon(&c, h100, &cands, f64::NAN, t), cands[0]);
     }
 
     #[test]

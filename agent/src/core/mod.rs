@@ -396,7 +396,7 @@ impl AgentCore {
             self.tally.report.stopped_no_estimate += 1;
             return self.emit(t_k, Emitted::stopped("no camera estimate yet"), None);
         };
-        let n = plan.horizon;
+        let mut n = plan.horizon;
         let remote = if plan.placement.is_remote() {
             let judge = RemoteJudge {
                 timing: self.timing,
@@ -425,21 +425,34 @@ impl AgentCore {
                 _ => self.gate.record(true),
             }
         }
-        let warm = plan.warm_start.as_deref();
         let mut fallback = false;
         match plan.placement {
             PlacementMode::Onboard => {
                 let (x, tg) = (&plan.predicted_state, &plan.predicted_target);
+                let warm = plan.warm_start.as_deref();
                 solution = self.solve_onboard(x, tg, n, warm, 0.0, clock);
             }
             PlacementMode::RemoteWithFallback if solution.is_none() => {
                 fallback = true;
                 self.tally.counters.fallback_onboard += 1;
+                let delays = &self.delays;
+                n = budget::fallback_horizon(&self.cfg, n, self.policy.horizons(), lost_s, |h| {
+                    delays.expected_onboard_s(h)
+                });
+                if n != plan.horizon {
+                    self.tally.report.fallback_shortened += 1;
+                }
+                let warm = if n == plan.horizon {
+                    plan.warm_start.clone()
+                } else {
+                    let seq = self.sequence.as_ref();
+                    seq.and_then(|s| s.warm_start(t_k, self.ts_ns, n))
+                };
                 let d = self
                     .delays
                     .capped(lost_s + self.delays.expected_onboard_s(n));
                 let (x, tg) = self.predict(&plan.state, &plan.target, t_k, d);
-                solution = self.solve_onboard(&x, &tg, n, warm, lost_s, clock);
+                solution = self.solve_onboard(&x, &tg, n, warm.as_deref(), lost_s, clock);
             }
             _ => {}
         }

@@ -42,6 +42,9 @@ pub struct Choice {
 pub trait Policy: Send {
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice;
 
+    /// The horizons it chooses among (an onboard fallback takes the largest that fits).
+    fn horizons(&self) -> &[Horizon];
+
     /// What the GP allocator did (its choices and, when audited, the oracle's score).
     fn allocator_report(&self) -> Option<AllocatorReport> {
         None

@@ -32,4 +32,8 @@ impl Policy for FixedPolicy {
             predictions: Vec::new(),
         }
     }
+
+    fn horizons(&self) -> &[Horizon] {
+        std::slice::from_ref(&self.horizon)
+    }
 }

@@ -173,6 +173,10 @@ impl AllocatorPolicy {
 }
 
 impl Policy for AllocatorPolicy {
+    fn horizons(&self) -> &[Horizon] {
+        &self.horizons
+    }
+
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice {
         let x = ctx.features.input(self.model.meta.feature_set);
         if let Err(e) = self
