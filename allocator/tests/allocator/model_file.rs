@@ -4,8 +4,7 @@
 use crate::common::{feature_sample, random_features, tiny_gp};
 
 use atoc_allocator::features::FeatureSet;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use atoc_test_support::allocated as allocations;
 
 use atoc_allocator::features::FEATURE_NAMES;
 use atoc_allocator::fit::fit_bank;
@@ -19,41 +18,8 @@ use atoc_nmpc::{NmpcConfig, NoClock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Counts allocations of the current thread (tests run on several threads).
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCS.with(Cell::get)
-}
+static ALLOCATOR: atoc_test_support::Counting = atoc_test_support::Counting;
 
 /// Smooth synthetic outputs; solve times offset by `t_offset_s` (negative to test clamping).
 fn synthetic(horizons: &[u16], n: usize, t_offset_s: f64) -> Dataset {

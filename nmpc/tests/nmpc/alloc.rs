@@ -1,40 +1,12 @@
 //! Solves allocate nothing once their horizon's workspace exists (counting allocator):
 //! single starts, multi-starts and budgeted solves alike.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use crate::common::*;
 use atoc_nmpc::{Budget, DdrModel, NmpcConfig, NmpcSolver, NoClock, WarmStart};
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use atoc_test_support::allocations;
 
 #[global_allocator]
-static A: Counting = Counting;
-
-fn allocations<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    let before = ALLOCS.with(|c| c.get());
-    let r = f();
-    (r, ALLOCS.with(|c| c.get()) - before)
-}
+static ALLOC: atoc_test_support::Counting = atoc_test_support::Counting;
 
 #[test]
 fn solves_allocate_only_their_first_workspace() {
