@@ -32,6 +32,13 @@ const PDAS_SETTLE: f64 = 1.0;
 /// curvature `2r`; and the damping at which the solve gives up.
 const MU_START: f64 = 1e-4;
 const MU_MAX: f64 = 1e12;
+/// After a rejected step (the cost rose even at the shortest step) the damping grows this
+/// much, to at least `MU_REJECTED`: the model was wrong, and doubling from `MU_START` took
+/// 3–4 more rejected QPs to reach the 0.1–100 such steps need. On the cold suites of
+/// `atoc bench nmpc` (N = 100, seeds 1 and 2; docs/bench-nmpc.md) a fifth fewer Riccati
+/// passes per cold solve, with as many multi-start solves as good as IPOPT's or more.
+const MU_GROWTH: f64 = 30.0;
+const MU_REJECTED: f64 = 1e-2;
 
 /// Status of one input in the QP's active set.
 const FREE: u8 = 0;
@@ -159,7 +166,6 @@ impl Workspace {
         let mut j = self.prob.rollout(&self.u, &mut self.xs, &mut self.vals);
         let mut pg = self.evaluate_gradient();
         let mut mu = 0.0_f64;
-        let mut nu = 2.0_f64;
         self.init_active_set();
         let mut it = 0u32;
 
@@ -203,13 +209,12 @@ impl Workspace {
                 }
                 alpha *= 0.5;
             }
-            // Levenberg–Marquardt update from the step's quality (Nielsen 1999).
+            // Levenberg–Marquardt update from the step's quality: a steep rise after a
+            // rejected step, else Nielsen's (1999) rule.
             if accepted.is_none() {
-                mu = (mu * nu).max(MU_START);
-                nu *= 2.0;
+                mu = (mu * MU_GROWTH).max(MU_REJECTED);
             } else if alpha < 1.0 {
                 mu = (mu * 2.0).max(MU_START);
-                nu = 2.0;
             } else {
                 let f = (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                 mu = if mu * f < MU_START * 1e-2 {
@@ -217,7 +222,6 @@ impl Workspace {
                 } else {
                     mu * f
                 };
-                nu = 2.0;
             }
             if let Some(jn) = accepted {
                 std::mem::swap(&mut self.u, &mut self.u_new);

@@ -70,8 +70,9 @@
 //! 3. **Step.** A DDP forward pass, `u = clamp(ū + α k + K (ξ − ξ̄))`, on the nonlinear
 //!    model: every iterate is dynamically feasible and within the bounds exactly. Accepted
 //!    when the decrease is at least `10⁻⁴` of the model's; otherwise `α` halves (three
-//!    times) and then the Levenberg–Marquardt damping `μ` on `Q_uu` grows (Nielsen's rule);
-//!    after good steps `μ` shrinks back to zero.
+//!    times), and if no step was accepted the Levenberg–Marquardt damping `μ` on `Q_uu`
+//!    grows thirtyfold (to at least `10⁻²`) for the next QP. After accepted steps it
+//!    follows Nielsen's rule and shrinks back to zero.
 //!
 //! **Convergence** is declared on the first-order residual
 //! `‖P(u − ∇J(u)) − u‖∞ ≤ tolerance · (1 + J(u))`, `P` the projection onto the box, with

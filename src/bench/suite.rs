@@ -495,6 +495,36 @@ mod tests {
         assert!(far > 1.4, "targets reach out to 1.5 m");
     }
 
+    /// Every stored reference is for the bench's problem (a change of the NMPC problem that
+    /// invalidates them fails here, not silently by recomputing with IPOPT) and complete;
+    /// the default one is seed 1's 200 instances, the held-out one seed 2's 120.
+    #[test]
+    fn the_stored_references_fit_the_benchs_problem() {
+        let dir = default_reference_file().parent().unwrap().to_path_buf();
+        let problem = NmpcConfig::default().problem_fingerprint(&DdrModel::thesis().params);
+        let mut seeds = Vec::new();
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let r = Reference::read(&path).unwrap();
+            let name = path.display();
+            assert_eq!(r.problem, problem, "{name}: another NMPC problem");
+            assert_eq!(
+                (r.solver, r.horizon),
+                (ReferenceSolver::Ipopt, 100),
+                "{name}"
+            );
+            assert_eq!(r.costs.len(), r.count, "{name}");
+            assert_eq!(r.times_ms.len(), r.count, "{name}");
+            assert!(
+                r.costs.iter().flatten().all(|c| c.is_finite() && *c > 0.0),
+                "{name}"
+            );
+            seeds.push((r.seed, r.count));
+        }
+        seeds.sort();
+        assert_eq!(seeds, [(1, 200), (2, 120)]);
+    }
+
     #[test]
     fn rows_count_no_worse_against_the_best_reference_start() {
         let reference = Reference {

@@ -539,13 +539,19 @@ impl AgentCore {
         self.tally.counters.onboard_solves += 1;
         match result {
             Ok(sol) => {
-                if sol.status.exit == ExitReason::BudgetExhausted {
+                let stopped = sol.status.exit == ExitReason::BudgetExhausted;
+                if stopped {
                     self.tally.report.budget_stops += 1;
                 }
                 let t = self.timing.onboard_s(measured_s, n, sol.status.iterations);
                 self.pace.record(n, measured_s, sol.status.iterations);
                 self.tally.onboard_times.push(n, t);
-                self.delays.record_onboard(n, t);
+                // A solve the budget stopped says only that N takes longer than the time it
+                // had: counted as a solve time, it would make N look fast enough for the next
+                // fallback, which would be stopped again (docs/deadlines.md).
+                if !stopped {
+                    self.delays.record_onboard(n, t);
+                }
                 Some(FreshSolution {
                     inputs: sol.inputs,
                     cost: sol.status.cost,

@@ -873,3 +873,33 @@ fn the_least_loaded_live_node_is_picked_else_round_robin() {
     assert_eq!(d.pick(), Some(id("a")));
     assert_eq!(d.load_of(&id("b")), None);
 }
+
+/// A solve its budget stopped only says that N takes longer than the time it had: it is not
+/// taken as N's solve time (the estimate keeps its prior), so the next fallback is not sent
+/// to the same N on its account. A solve that ends by itself is recorded.
+#[test]
+fn a_budget_stopped_solve_is_not_taken_as_the_horizons_solve_time() {
+    // The target behind the robot: the cold start is far from converged.
+    let behind = [-1.0, 0.3, 0.2, 0.2, 0.3];
+    let mut stopped = config(PlacementMode::Onboard, TimingMode::Modeled);
+    // 38 ms at a cpu_factor of 2000 are 19 µs of modeled time: about one iteration at N = 10.
+    stopped.cpu_factor = 2000.0;
+    for (cfg, stops) in [
+        (stopped, 1),
+        (config(PlacementMode::Onboard, TimingMode::Modeled), 0),
+    ] {
+        let mut c = core(cfg);
+        let prior = c.delays().expected_onboard_s(n(10));
+        feed(&mut c, 0, behind);
+        let out = onboard_step(&mut c, 0, &NoClock);
+        assert_eq!(out.decision.outcome, DecisionOutcome::Fresh);
+        let r = c.report();
+        assert_eq!((r.onboard_solves, r.budget_stops), (1, stops));
+        let after = c.delays().expected_onboard_s(n(10));
+        if stops == 1 {
+            assert_eq!(after, prior, "a stopped solve was recorded");
+        } else {
+            assert_ne!(after, prior, "a converged solve was not recorded");
+        }
+    }
+}
