@@ -2,15 +2,20 @@
 //!
 //! [`Counting`] counts the allocations of the calling thread, so that a test can check a
 //! solve or a prediction allocates nothing once its workspace exists. A test binary installs
-//! it with
+//! it and measures with [`allocations`]:
 //!
-//! ```ignore
+//! ```
 //! #[global_allocator]
 //! static ALLOC: atoc_test_support::Counting = atoc_test_support::Counting;
+//!
+//! let mut buf = Vec::with_capacity(4);
+//! let ((), n) = atoc_test_support::allocations(|| buf.extend_from_slice(&[1, 2, 3]));
+//! assert_eq!(n, 0, "within capacity");
+//! let ((), n) = atoc_test_support::allocations(|| buf.extend_from_slice(&[4, 5]));
+//! assert_eq!(n, 1, "grown once");
 //! ```
 //!
-//! and measures with [`allocations`]. Per thread, so tests running in parallel on other
-//! threads do not count.
+//! Per thread, so tests running in parallel on other threads do not count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
