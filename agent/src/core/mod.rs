@@ -442,17 +442,21 @@ impl AgentCore {
                 if n != plan.horizon {
                     self.tally.report.fallback_shortened += 1;
                 }
+                // The plan's warm start is for its own horizon; a shorter one takes the held
+                // sequence's shift at that length.
+                let shorter;
                 let warm = if n == plan.horizon {
-                    plan.warm_start.clone()
+                    plan.warm_start.as_deref()
                 } else {
                     let seq = self.sequence.as_ref();
-                    seq.and_then(|s| s.warm_start(t_k, self.ts_ns, n))
+                    shorter = seq.and_then(|s| s.warm_start(t_k, self.ts_ns, n));
+                    shorter.as_deref()
                 };
                 let d = self
                     .delays
                     .capped(lost_s + self.delays.expected_onboard_s(n));
                 let (x, tg) = self.predict(&plan.state, &plan.target, t_k, d);
-                solution = self.solve_onboard(&x, &tg, n, warm.as_deref(), lost_s, clock);
+                solution = self.solve_onboard(&x, &tg, n, warm, lost_s, clock);
             }
             _ => {}
         }
