@@ -306,9 +306,7 @@ impl AgentConfig {
     /// Runs on processor `p` whatever the file said (a command-line `--cpu-profile`): its
     /// `cpu_factor` and its offload penalty `c_ext`.
     pub fn set_cpu_profile(&mut self, p: CpuProfile) {
-        self.cpu_profile = Some(p);
-        self.cpu_factor = p.cpu_factor();
-        self.policy.allocator.weights.c_ext = p.c_ext();
+        self.write_cpu_profile(p, false);
     }
 
     /// Sets `cpu_factor` (and `c_ext`, see [`Self::cpu_profile`]) from `cpu_profile`; a
@@ -319,15 +317,22 @@ impl AgentConfig {
             if self.cpu_factor != 1.0 && self.cpu_factor != p.cpu_factor() {
                 return Err(self.profile_conflict(p));
             }
-            self.cpu_factor = p.cpu_factor();
-            // The profile's offload penalty, unless the file chose its own: without it a
-            // `slow-sbc` robot would price every offload at Table 8.4's 200 and never make one.
-            let w = &mut self.policy.allocator.weights;
-            if w.c_ext == SelectionWeights::default().c_ext {
-                w.c_ext = p.c_ext();
-            }
+            // The file's own c_ext stays: it chose it for this processor.
+            self.write_cpu_profile(p, true);
         }
         Ok(())
+    }
+
+    /// The one place a profile's two numbers are written. `c_ext` is the profile's unless
+    /// `keep_chosen_c_ext` and it differs from Table 8.4's default: without the profile's
+    /// value a `slow-sbc` robot would price every offload at 200 and never make one.
+    fn write_cpu_profile(&mut self, p: CpuProfile, keep_chosen_c_ext: bool) {
+        self.cpu_profile = Some(p);
+        self.cpu_factor = p.cpu_factor();
+        let w = &mut self.policy.allocator.weights;
+        if !keep_chosen_c_ext || w.c_ext == SelectionWeights::default().c_ext {
+            w.c_ext = p.c_ext();
+        }
     }
 
     /// `cpu_factor` and `cpu_profile` name different processors.

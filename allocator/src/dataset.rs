@@ -151,6 +151,21 @@ impl Dataset {
     /// N < N_max, ω_dr and ω_dl become `u_N − u_{N_max}` of the N_max sample solved from the
     /// same state (same group and step; unpaired samples are dropped). N_max is unchanged.
     pub fn with_difference_targets(&self) -> Dataset {
+        self.with_paired_targets(|d| d)
+    }
+
+    /// The dataset the [`crate::model_file::InputTargets::SquaredDifference`] GPs train on: as
+    /// [`Self::with_difference_targets`], with each difference squared, `(u_N − u_{N_max})²`
+    /// per wheel. A GP's mean is then `E[(u_N − u_{N_max})² | features]`, the input term of
+    /// eq. 7.2.1 in expectation.
+    pub fn with_squared_difference_targets(&self) -> Dataset {
+        self.with_paired_targets(|d| d * d)
+    }
+
+    /// For every N < N_max, ω_dr and ω_dl become `f(u_N − u_{N_max})` of the N_max sample
+    /// solved from the same state (same group, step, state and target; unpaired samples are
+    /// dropped). N_max is unchanged.
+    fn with_paired_targets(&self, f: impl Fn(f64) -> f64) -> Dataset {
         let Some(&n_max) = self.horizons().last() else {
             return self.clone();
         };
@@ -169,8 +184,8 @@ impl Dataset {
                 }
                 let r = reference.get(&(s.group, s.step))?;
                 (r.state == s.state && r.target == s.target).then(|| Sample {
-                    omega_dr_radps: s.omega_dr_radps - r.omega_dr_radps,
-                    omega_dl_radps: s.omega_dl_radps - r.omega_dl_radps,
+                    omega_dr_radps: f(s.omega_dr_radps - r.omega_dr_radps),
+                    omega_dl_radps: f(s.omega_dl_radps - r.omega_dl_radps),
                     ..s.clone()
                 })
             })

@@ -31,6 +31,12 @@ pub enum InputTargets {
     /// shared part of the two inputs (where the target is, how fast the wheels turn) no longer
     /// enters the difference twice with independent errors.
     Difference,
+    /// For N < N_max the squared difference `(u_N − u_{N_max})²` per wheel: the GP mean is
+    /// the expected input term of eq. 7.2.1 given the features, so a state where the
+    /// horizons sometimes disagree by a lot is priced by how often and how much, not by a
+    /// mean difference that averages those cases away. `u_N` is then unknown and reported
+    /// as the N_max prediction ([`Candidate::input_sq_radps2`] carries the term).
+    SquaredDifference,
 }
 
 /// What the bank was trained for.
@@ -254,7 +260,7 @@ impl AllocatorModel {
                 .collect(),
             ws: self.bank.workspace(),
             means: vec![0.0; self.bank.len()],
-            difference: self.meta.input_targets == InputTargets::Difference,
+            targets: self.meta.input_targets,
         }
     }
 }
@@ -267,8 +273,8 @@ pub struct Predictor {
     indices: Vec<[usize; 3]>,
     ws: PredictWorkspace,
     means: Vec<f64>,
-    /// [`InputTargets::Difference`]: add the N_max input to the others.
-    difference: bool,
+    /// What the ω GPs of N < N_max predict.
+    targets: InputTargets,
 }
 
 impl Predictor {
@@ -303,12 +309,24 @@ impl Predictor {
             out.push(Candidate::onboard(horizon, [dr, dl], t.max(0.0)));
         }
         // Horizons ascend: the last is N_max.
-        if self.difference
-            && let Some((last, rest)) = out.split_last_mut()
-        {
-            for c in rest {
-                c.u_radps[0] += last.u_radps[0];
-                c.u_radps[1] += last.u_radps[1];
+        let Some((last, rest)) = out.split_last_mut() else {
+            return Ok(());
+        };
+        match self.targets {
+            InputTargets::Absolute => {}
+            InputTargets::Difference => {
+                for c in rest {
+                    c.u_radps[0] += last.u_radps[0];
+                    c.u_radps[1] += last.u_radps[1];
+                }
+            }
+            InputTargets::SquaredDifference => {
+                // A GP mean of squares can dip below 0 where they are near 0.
+                for c in rest {
+                    c.input_sq_radps2 = Some(c.u_radps.map(|e| e.max(0.0)));
+                    c.u_radps = last.u_radps;
+                }
+                last.input_sq_radps2 = Some([0.0, 0.0]);
             }
         }
         Ok(())

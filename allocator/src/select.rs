@@ -12,6 +12,10 @@
 //! n*     = argmin_i cost_i
 //! ```
 //!
+//! A model that predicts the input term in expectation
+//! ([`crate::model_file::InputTargets::SquaredDifference`]) gives `E[(u_i − ũ)²]` per wheel
+//! instead of `u_i` ([`Candidate::input_sq_radps2`]); the term is then `C_u · E[(u_i − ũ)²]`.
+//!
 //! **Time scale τ.** The thesis writes `c_T T_i²` with `T` in seconds and fits `c_T = 50`,
 //! `T_ext = 1 s`, `c_ext = 200` (Table 8.4) to Matlab solve times of about a second at
 //! N = 100. Here a solve takes ~0.1–30 ms, so with `T` in seconds the time term would vanish
@@ -122,6 +126,10 @@ pub struct Candidate {
     /// Predicted request-to-reply time of this solve on the best live node \[s\] (module
     /// docs); `None`: the thesis's rule (external iff `time_s ≥ T_ext`).
     pub remote_time_s: Option<f64>,
+    /// The expected squared difference of this candidate's first input from the reference's
+    /// per wheel, `E[(u_i − ũ)²]` \[(rad/s)²\], when the model predicts that instead of `u_i`
+    /// ([`crate::model_file::InputTargets::SquaredDifference`]); `None`: from `u_radps`.
+    pub input_sq_radps2: Option<[f64; 2]>,
 }
 
 impl Candidate {
@@ -132,6 +140,7 @@ impl Candidate {
             u_radps,
             time_s,
             remote_time_s: None,
+            input_sq_radps2: None,
         }
     }
 }
@@ -198,6 +207,17 @@ pub fn select_into(
                 ),
             ));
         }
+        if let Some(sq) = c.input_sq_radps2
+            && !sq.iter().all(|e| e.is_finite() && *e >= 0.0)
+        {
+            return Err(AllocatorError::invalid(
+                "candidate",
+                format!(
+                    "N={}: expected squared input difference {sq:?} (need finite, ≥ 0)",
+                    c.horizon
+                ),
+            ));
+        }
         if cands[..i].iter().any(|p| p.horizon == c.horizon) {
             return Err(AllocatorError::invalid(
                 "candidate",
@@ -217,8 +237,11 @@ pub fn select_into(
         .zip(external.iter_mut())
         .enumerate()
     {
-        let du = [c.u_radps[0] - u_ref[0], c.u_radps[1] - u_ref[1]];
-        let input = w.c_u[0] * du[0] * du[0] + w.c_u[1] * du[1] * du[1];
+        let sq = c.input_sq_radps2.unwrap_or_else(|| {
+            let du = [c.u_radps[0] - u_ref[0], c.u_radps[1] - u_ref[1]];
+            [du[0] * du[0], du[1] * du[1]]
+        });
+        let input = w.c_u[0] * sq[0] + w.c_u[1] * sq[1];
         let time = |s: f64| {
             let t = s / w.time_scale_s;
             w.c_t * t * t

@@ -194,11 +194,17 @@ impl RunSummary {
                 if let Some(au) = &r.audit {
                     let _ = writeln!(
                         s,
-                        "  {} oracle audit: {} steps, agreement {:.1} %, regret {:.2} %",
+                        "  {} oracle audit: {} steps, agreement {:.1} %, regret {:.2} % \
+                         (always one horizon: {})",
                         a.robot,
                         au.steps,
                         100.0 * au.agreements as f64 / au.steps.max(1) as f64,
-                        100.0 * au.regret_fraction
+                        100.0 * au.regret_fraction,
+                        au.constant_regret
+                            .iter()
+                            .map(|(h, r)| format!("N={h} {:.1} %", 100.0 * r))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     );
                 }
             }

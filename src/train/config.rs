@@ -20,8 +20,9 @@ pub struct TrainConfig {
     /// The GPs' inputs: `thesis` (7.1.1.3) or `body_frame` (atoc_allocator::features).
     pub features: FeatureSet,
     pub gp: GpConfig,
-    /// What the ω GPs of N < N_max predict: `absolute` (7.1.1.3) or `difference`
-    /// (`u_N − u_{N_max}`, see atoc_allocator::model_file::InputTargets).
+    /// What the ω GPs of N < N_max predict: `absolute` (7.1.1.3), `difference`
+    /// (`u_N − u_{N_max}`) or `squared_difference` (`(u_N − u_{N_max})²`, the expected input
+    /// term of 7.2.1); see atoc_allocator::model_file::InputTargets.
     pub input_targets: InputTargets,
     /// Threads for generation and fitting (0: the machine's cores).
     pub workers: usize,

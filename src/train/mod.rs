@@ -252,6 +252,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let ds = match cfg.input_targets {
         InputTargets::Absolute => ds,
         InputTargets::Difference => ds.with_difference_targets(),
+        InputTargets::SquaredDifference => ds.with_squared_difference_targets(),
     };
     let clock = MonotonicClock::new();
     let started = Instant::now();

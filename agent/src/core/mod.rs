@@ -294,6 +294,7 @@ impl AgentCore {
             live_nodes,
             delays: &self.delays,
             ts_s: self.cfg.ts_s,
+            held: self.sequence.as_ref(),
         };
         let choice = self.policy.decide(&ctx);
         let horizon = choice.horizon.min(self.max_horizon);

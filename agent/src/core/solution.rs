@@ -28,16 +28,29 @@ impl Sequence {
     /// [`atoc_nmpc::shift_warm_start`], by j periods).
     /// `None` for an empty sequence.
     pub fn warm_start(&self, t_ns: u64, ts_ns: u64, horizon: Horizon) -> Option<Vec<f64>> {
+        let mut out = Vec::new();
+        self.warm_start_into(t_ns, ts_ns, horizon, &mut out)
+            .then_some(out)
+    }
+
+    /// [`Self::warm_start`] into `out` (cleared and refilled); `false` for an empty sequence.
+    pub fn warm_start_into(
+        &self,
+        t_ns: u64,
+        ts_ns: u64,
+        horizon: Horizon,
+        out: &mut Vec<f64>,
+    ) -> bool {
+        out.clear();
         let j = self.index(t_ns, ts_ns);
-        let last = (self.inputs.len() / 2).checked_sub(1)?;
-        Some(
-            (0..horizon.steps())
-                .flat_map(|k| {
-                    let s = (k + j).min(last);
-                    [self.inputs[2 * s], self.inputs[2 * s + 1]]
-                })
-                .collect(),
-        )
+        let Some(last) = (self.inputs.len() / 2).checked_sub(1) else {
+            return false;
+        };
+        out.extend((0..horizon.steps()).flat_map(|k| {
+            let s = (k + j).min(last);
+            [self.inputs[2 * s], self.inputs[2 * s + 1]]
+        }));
+        true
     }
 }
 

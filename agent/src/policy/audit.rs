@@ -1,8 +1,12 @@
 //! The oracle that audits the GP allocator: every candidate horizon solved for real.
 //!
 //! Each period it solves every candidate onboard, from ξ̃(t_k) and ξ̃_t as the GPs see them,
-//! each horizon warm-started from its own previous solution, so it knows the actual
-//! `(u_i, T_i)` and the choice the cost 7.2.1 would make on them. It scores the allocator's
+//! each horizon warm-started from the plan the agent holds (as the agent's own solve of
+//! whichever horizon it chooses is), so it knows the actual `(u_i, T_i)` that choosing
+//! horizon i now would give, and the choice the cost 7.2.1 would make on them. (Until
+//! 2026-12-22 each horizon warm-started from its own previous audit solution: that measured
+//! what always running horizon i would give, a chain that drifts from the agent's plan into
+//! other local minima; docs/allocator.md.) It scores the allocator's
 //! choice against that one with the actual values: the regret
 //! `Σ_k (J_k(chosen) − J_k(oracle)) / Σ_k J_k(oracle)`, and the prediction errors. Its solves
 //! are not timed into the run: they are extra work done for the report only.
@@ -10,7 +14,7 @@
 use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
 use atoc_bus::MonotonicClock;
 use atoc_control::DdrModel;
-use atoc_nmpc::{Clock, NmpcSolver, WarmStart, shift_warm_start};
+use atoc_nmpc::{Clock, NmpcSolver, WarmStart};
 use atoc_protocol::Horizon;
 
 use super::choice::PolicyContext;
@@ -31,8 +35,7 @@ struct ErrorSums {
 /// Solves every candidate for real (module docs).
 pub(super) struct Oracle {
     solver: NmpcSolver,
-    /// Previous solution per candidate (warm starts).
-    prev: Vec<Option<Vec<f64>>>,
+    /// The warm start of the candidate being solved.
     warm: Vec<f64>,
     timing: TimingModel,
     clock: MonotonicClock,
@@ -41,6 +44,8 @@ pub(super) struct Oracle {
     /// Per candidate of the last scored step: whether its actual time reached `T_ext`.
     pub(super) external: Vec<bool>,
     errors: Vec<ErrorSums>,
+    /// Per candidate: Σ_k J_k had it been chosen in every scored step.
+    cost_constant: Vec<f64>,
     report: AuditReport,
 }
 
@@ -57,7 +62,6 @@ impl Oracle {
         let solver = NmpcSolver::new(model, cfg.nmpc).map_err(ConfigError::Nmpc)?;
         Ok(Self {
             solver,
-            prev: vec![None; horizons],
             warm: Vec::with_capacity(2 * cfg.nmpc.max_horizon),
             timing: TimingModel::new(cfg),
             clock: MonotonicClock::new(),
@@ -65,6 +69,7 @@ impl Oracle {
             costs: vec![0.0; horizons],
             external: vec![false; horizons],
             errors: vec![ErrorSums::default(); horizons],
+            cost_constant: vec![0.0; horizons],
             report: AuditReport {
                 applied_oracle: apply,
                 ..AuditReport::default()
@@ -83,15 +88,14 @@ impl Oracle {
         cpu_factor: f64,
     ) -> bool {
         self.actual.clear();
-        for (i, &h) in horizons.iter().enumerate() {
+        let ts_ns = atoc_control::time::s_to_ns(ctx.ts_s);
+        for &h in horizons {
             let n = h.steps();
-            let warm = match &self.prev[i] {
-                Some(p) => {
-                    self.warm.resize(2 * n, 0.0);
-                    shift_warm_start(p, &mut self.warm);
+            let warm = match ctx.held {
+                Some(seq) if seq.warm_start_into(ctx.stamp_ns, ts_ns, h, &mut self.warm) => {
                     WarmStart::Sequence(&self.warm)
                 }
-                None => WarmStart::Cold,
+                _ => WarmStart::Cold,
             };
             let t0 = self.clock.now_s();
             let sol = match self
@@ -102,15 +106,20 @@ impl Oracle {
                 Err(e) => {
                     tracing::debug!(error = %e, horizon = %h, "audit solve failed");
                     self.report.solver_errors += 1;
-                    self.prev[i] = None;
                     return false;
                 }
             };
             let measured_s = self.clock.now_s() - t0;
             let time_s = self.timing.onboard_s(measured_s, h, sol.status.iterations);
+            tracing::trace!(
+                horizon = h.get(),
+                exit = ?sol.status.exit,
+                iterations = sol.status.iterations,
+                cost = sol.status.cost,
+                "audit solve"
+            );
             self.actual
                 .push(Candidate::onboard(h.get(), sol.first_input(), time_s));
-            self.prev[i] = Some(sol.inputs);
         }
         super::gp::set_remote_times(&mut self.actual, link_s, cpu_factor);
         true
@@ -134,12 +143,24 @@ impl Oracle {
             &mut self.external,
         )
         .ok()?;
+        tracing::trace!(
+            chosen = horizons[chosen].get(),
+            oracle = horizons[best].get(),
+            cost_chosen = self.costs[chosen],
+            cost_oracle = self.costs[best],
+            actual = ?self.actual.iter().map(|a| (a.u_radps, a.time_s)).collect::<Vec<_>>(),
+            predicted = ?predicted.iter().map(|p| (p.u_radps, p.input_sq_radps2, p.time_s)).collect::<Vec<_>>(),
+            "audited period"
+        );
         let r = &mut self.report;
         r.steps += 1;
         *r.oracle_choices.entry(horizons[best]).or_default() += 1;
         r.agreements += u64::from(best == chosen);
         r.cost_allocator += self.costs[chosen];
         r.cost_oracle += self.costs[best];
+        for (sum, c) in self.cost_constant.iter_mut().zip(&self.costs) {
+            *sum += c;
+        }
         for ((e, p), a) in self.errors.iter_mut().zip(predicted).zip(&self.actual) {
             let (dr, dl, dt) = (
                 p.u_radps[0] - a.u_radps[0],
@@ -157,11 +178,21 @@ impl Oracle {
 
     pub(super) fn report(&self, horizons: &[Horizon]) -> AuditReport {
         let mut r = self.report.clone();
-        r.regret_fraction = if r.cost_oracle > 0.0 {
-            (r.cost_allocator - r.cost_oracle) / r.cost_oracle
-        } else {
-            0.0
+        let regret = |cost: f64| {
+            if r.cost_oracle > 0.0 {
+                (cost - r.cost_oracle) / r.cost_oracle
+            } else {
+                0.0
+            }
         };
+        r.regret_fraction = regret(r.cost_allocator);
+        if r.steps > 0 {
+            r.constant_regret = horizons
+                .iter()
+                .zip(&self.cost_constant)
+                .map(|(&h, &c)| (h, regret(c)))
+                .collect();
+        }
         r.prediction_rms = horizons
             .iter()
             .zip(&self.errors)

@@ -7,6 +7,7 @@ use atoc_protocol::{Horizon, HorizonPrediction};
 
 use super::report::AllocatorReport;
 use crate::config::PlacementMode;
+use crate::core::Sequence;
 use crate::delay::DelayEstimator;
 
 /// What a policy sees: the estimate at t_k (before delay compensation, which depends on the
@@ -24,6 +25,8 @@ pub struct PolicyContext<'a> {
     /// Running delay estimates (onboard and remote, per N).
     pub delays: &'a DelayEstimator,
     pub ts_s: f64,
+    /// The plan the agent holds (its warm start for whichever horizon is chosen).
+    pub held: Option<&'a Sequence>,
 }
 
 /// One period's choice.

@@ -179,6 +179,7 @@ impl Policy for AllocatorPolicy {
 
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice {
         let x = ctx.features.input(self.model.meta.feature_set);
+        tracing::trace!(features = ?x.as_slice(), "allocator input");
         if let Err(e) = self
             .predictor
             .predict(&self.model, x.as_slice(), &mut self.predicted)

@@ -41,6 +41,10 @@ pub struct AuditReport {
     pub cost_oracle: f64,
     /// (cost_allocator − cost_oracle) / cost_oracle.
     pub regret_fraction: f64,
+    /// Per horizon: the regret of choosing it in every scored step (same steps, same held
+    /// plans): what the allocator's predictions have to beat.
+    #[serde(default)]
+    pub constant_regret: BTreeMap<Horizon, f64>,
     /// Per horizon: RMS of the predicted minus actual first input (both wheels) and time.
     pub prediction_rms: Vec<PredictionError>,
     /// Audit solves that failed (the step is then not scored).

@@ -143,6 +143,7 @@ fn decide(
         live_nodes,
         delays: &delays,
         ts_s: cfg.ts_s,
+        held: None,
     };
     p.decide(&ctx)
 }
@@ -249,15 +250,14 @@ fn the_oracle_is_the_argmin_of_the_actual_costs() {
             let s = solver
                 .solve(&x, &t, usize::from(h), WarmStart::Cold, &NoClock)
                 .unwrap();
-            Candidate {
-                horizon: h,
-                u_radps: s.first_input(),
-                time_s: cfg.cpu_factor
+            Candidate::onboard(
+                h,
+                s.first_input(),
+                cfg.cpu_factor
                     * cfg
                         .modeled
                         .solve_s(Horizon::new(h).unwrap(), s.status.iterations),
-                remote_time_s: None,
-            }
+            )
         })
         .collect();
     let best = select(&actual, &weights, false).unwrap();
@@ -269,6 +269,86 @@ fn the_oracle_is_the_argmin_of_the_actual_costs() {
     // The oracle minimizes the actual cost: no choice beats it.
     assert!(audit.cost_allocator >= audit.cost_oracle);
     assert!(audit.regret_fraction >= 0.0);
+    // Always choosing one horizon: that horizon's actual cost against the oracle's.
+    let o = best.costs[best.index];
+    assert_eq!(audit.constant_regret.len(), HORIZONS.len());
+    for (i, &h) in HORIZONS.iter().enumerate() {
+        let r = audit.constant_regret[&Horizon::new(h).unwrap()];
+        assert!((r - (best.costs[i] - o) / o).abs() <= 1e-12, "N = {h}: {r}");
+        assert_eq!(r == 0.0, i == best.index);
+    }
+}
+
+/// The oracle's actual values are those of choosing each horizon now: a solve from the plan
+/// the agent holds, re-timed to this period (as the agent's own solve starts).
+#[test]
+fn the_oracle_solves_every_candidate_from_the_held_plan() {
+    let mut cfg = agent_config();
+    cfg.policy.allocator.apply = AllocatorApply::Oracle;
+    let m = model(&cfg);
+    let mut weights = cfg.policy.allocator.weights.clone();
+    weights.time_scale_s = m.mean_solve_time_s(20).unwrap();
+    let ts_ns = atoc_control::time::s_to_ns(cfg.ts_s);
+    let mut solver = NmpcSolver::new(DdrModel::new(cfg.ddr).unwrap(), cfg.nmpc).unwrap();
+    let actual = |solver: &mut NmpcSolver,
+                  x: &DdrState,
+                  t: &TargetState,
+                  warm: &dyn Fn(u16) -> Option<Vec<f64>>| {
+        HORIZONS
+            .iter()
+            .map(|&h| {
+                let w = warm(h);
+                let start = w.as_deref().map_or(WarmStart::Cold, WarmStart::Sequence);
+                let s = solver.solve(x, t, usize::from(h), start, &NoClock).unwrap();
+                Candidate::onboard(
+                    h,
+                    s.first_input(),
+                    cfg.cpu_factor
+                        * cfg
+                            .modeled
+                            .solve_s(Horizon::new(h).unwrap(), s.status.iterations),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut differs_from_cold = 0;
+    for (k, (x, t)) in situations(6).into_iter().enumerate() {
+        // A plan made one period earlier that turns hard one way (shorter than N = 20, so
+        // the re-timed warm start also repeats its last element).
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let held = atoc_agent::core::Sequence {
+            inputs: (0..12)
+                .flat_map(|j| [sign * (8.0 - j as f64), -sign * 6.0])
+                .collect(),
+            origin_ns: 0,
+        };
+        let stamp_ns = ts_ns;
+        let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
+        let delays = DelayEstimator::new(&cfg);
+        let choice = policy.decide(&PolicyContext {
+            step: 1,
+            stamp_ns,
+            agent: &x,
+            target: &t,
+            features: Features::new(&x, &t),
+            live_nodes: 0,
+            delays: &delays,
+            ts_s: cfg.ts_s,
+            held: Some(&held),
+        });
+        let from_held = actual(&mut solver, &x, &t, &|h| {
+            held.warm_start(stamp_ns, ts_ns, Horizon::new(h).unwrap())
+        });
+        let best = select(&from_held, &weights, false).unwrap();
+        assert_eq!(choice.horizon.get(), from_held[best.index].horizon);
+        let audit = policy.allocator_report().unwrap().audit.unwrap();
+        assert_eq!(audit.cost_oracle, best.costs[best.index], "situation {k}");
+        let cold = actual(&mut solver, &x, &t, &|_| None);
+        let cold_best = select(&cold, &weights, false).unwrap();
+        differs_from_cold += usize::from(cold_best.costs[cold_best.index] != audit.cost_oracle);
+    }
+    // The held plan matters: cold solves would have scored differently.
+    assert!(differs_from_cold > 0);
 }
 
 #[test]
@@ -303,6 +383,7 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
             live_nodes: 1,
             delays: d,
             ts_s: cfg.ts_s,
+            held: None,
         })
     };
     // A fast link (0.1 ms): N = 20 on the node.

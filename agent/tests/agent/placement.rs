@@ -107,6 +107,15 @@ fn a_cpu_profile_sets_the_cpu_factor_and_refuses_a_contradiction() {
     )
     .unwrap();
     assert_eq!(own.policy.allocator.weights.c_ext, 40.0);
+    // The command line's profile overrides both, the file's own c_ext too.
+    let mut overridden = own.clone();
+    overridden.set_cpu_profile(CpuProfile::Pi4);
+    assert_eq!(overridden.cpu_profile, Some(CpuProfile::Pi4));
+    assert_eq!(overridden.cpu_factor, CpuProfile::Pi4.cpu_factor());
+    assert_eq!(
+        overridden.policy.allocator.weights.c_ext,
+        CpuProfile::Pi4.c_ext()
+    );
     let same = format!(
         "cpu_profile = \"pi4\"\ncpu_factor = {:?}",
         CpuProfile::Pi4.cpu_factor()

@@ -8,7 +8,7 @@ use atoc_allocator::csv::write_csv;
 use atoc_allocator::dataset::DATASET_VERSION;
 use atoc_allocator::features::FeatureSet;
 use atoc_allocator::generate::{GeneratorConfig, educated_point_index, generate, plan_groups};
-use atoc_allocator::{AllocatorError, Dataset, Features, Generator, Sample, Split};
+use atoc_allocator::{AllocatorError, Dataset, DatasetMeta, Features, Generator, Sample, Split};
 use atoc_control::ddr::idx;
 use atoc_control::{DdrModel, DdrParams, DdrState, WheelInput, unicycle};
 use atoc_nmpc::{NmpcConfig, NmpcSolver, NoClock, TargetState, WarmStart, shift_warm_start};
@@ -814,4 +814,70 @@ fn closed_loop_points_are_a_replayable_chase() {
             .zip(traj[0].to_array())
             .all(|(a, b)| (a - b).abs() < 0.6)
     );
+}
+
+/// Samples of two horizons at the same (group, step); `state_x` sets the state so that a
+/// pair can be made not to match.
+fn paired(horizon: u16, group: u32, step: u32, state_x: f64, u: [f64; 2]) -> Sample {
+    let mut state = [0.0; 9];
+    state[0] = state_x;
+    Sample {
+        group,
+        generator: Generator::ClosedLoop,
+        split: Split::Train,
+        horizon,
+        step,
+        state,
+        target: [0.1, 0.2, 0.3, 0.4, 0.5],
+        features: [0.0; 6],
+        omega_dr_radps: u[0],
+        omega_dl_radps: u[1],
+        solve_time_s: 1e-3,
+        iterations: 4,
+        converged: true,
+    }
+}
+
+#[test]
+fn paired_targets_are_differences_to_n_max_of_the_same_state() {
+    let samples = vec![
+        paired(10, 0, 0, 0.0, [1.0, -2.0]),
+        paired(10, 0, 1, 0.0, [3.0, 0.5]),
+        // Same (group, step) as an N = 100 sample but another state: no pair, dropped.
+        paired(10, 1, 0, 0.7, [9.0, 9.0]),
+        // No N = 100 sample at (2, 0): dropped.
+        paired(10, 2, 0, 0.0, [9.0, 9.0]),
+        paired(100, 0, 0, 0.0, [0.5, 1.0]),
+        paired(100, 0, 1, 0.0, [4.0, -1.5]),
+        paired(100, 1, 0, 0.0, [2.0, 2.0]),
+    ];
+    let ds = Dataset {
+        meta: DatasetMeta::new(
+            GeneratorConfig::default(),
+            NmpcConfig::default(),
+            DdrParams::thesis(),
+            1.0,
+        ),
+        samples,
+    };
+    let inputs = |d: &Dataset, h: u16| -> Vec<[f64; 2]> {
+        d.samples
+            .iter()
+            .filter(|s| s.horizon == h)
+            .map(|s| [s.omega_dr_radps, s.omega_dl_radps])
+            .collect()
+    };
+    let diff = ds.with_difference_targets();
+    assert_eq!(inputs(&diff, 10), [[0.5, -3.0], [-1.0, 2.0]]);
+    assert_eq!(inputs(&diff, 100), inputs(&ds, 100), "N_max is unchanged");
+    let sq = ds.with_squared_difference_targets();
+    assert_eq!(inputs(&sq, 10), [[0.25, 9.0], [1.0, 4.0]]);
+    assert_eq!(inputs(&sq, 100), inputs(&ds, 100));
+    // Everything but the two outputs is the sample's own.
+    for (a, b) in sq.samples.iter().zip(diff.samples.iter()) {
+        assert_eq!(
+            (a.group, a.step, a.state, a.solve_time_s),
+            (b.group, b.step, b.state, b.solve_time_s)
+        );
+    }
 }

@@ -384,3 +384,62 @@ fn the_feature_set_is_part_of_the_model() {
     let back = AllocatorModel::from_bytes(old.as_bytes()).unwrap();
     assert_eq!(back.meta.feature_set, FeatureSet::Thesis);
 }
+
+#[test]
+fn input_targets_map_the_bank_means_to_candidates() {
+    use atoc_allocator::model_file::InputTargets;
+    let absolute = model();
+    let with = |t| {
+        let mut meta = absolute.meta.clone();
+        meta.input_targets = t;
+        AllocatorModel::new(meta, absolute.bank.clone()).unwrap()
+    };
+    let (diff, sq) = (
+        with(InputTargets::Difference),
+        with(InputTargets::SquaredDifference),
+    );
+    let base = predict_all(&absolute);
+    let mut saw_negative = false;
+    for ((b, d), s) in base.iter().zip(predict_all(&diff)).zip(predict_all(&sq)) {
+        let last = b.last().unwrap();
+        for ((bi, di), si) in b.iter().zip(&d).zip(&s) {
+            assert_eq!((di.time_s, si.time_s), (bi.time_s, bi.time_s));
+            if bi.horizon == last.horizon {
+                assert_eq!((di.u_radps, si.u_radps), (bi.u_radps, bi.u_radps));
+                assert_eq!(si.input_sq_radps2, Some([0.0, 0.0]));
+                continue;
+            }
+            // Difference: the N_max mean plus the horizon's own.
+            for w in 0..2 {
+                assert_eq!(di.u_radps[w], bi.u_radps[w] + last.u_radps[w]);
+            }
+            assert_eq!(di.input_sq_radps2, None);
+            // Squared: the mean (clamped at 0) is the expected term; u is N_max's.
+            assert_eq!(si.u_radps, last.u_radps);
+            let e = si.input_sq_radps2.unwrap();
+            for (ew, bw) in e.iter().zip(bi.u_radps) {
+                assert_eq!(*ew, bw.max(0.0));
+                saw_negative |= bw < 0.0;
+            }
+        }
+    }
+    assert!(saw_negative, "the clamp was exercised");
+    // The choice prices the expected term: C_u · E[(u − ũ)²] + c_T (T/τ)².
+    let w = atoc_allocator::select::SelectionWeights::default();
+    let s = &predict_all(&sq)[0];
+    let sel = atoc_allocator::select::select(s, &w, true).unwrap();
+    for (c, cost) in s.iter().zip(&sel.costs) {
+        let e = c.input_sq_radps2.unwrap();
+        let t = c.time_s / w.time_scale_s;
+        let ext = if w.is_external(c.time_s) {
+            w.c_ext
+        } else {
+            0.0
+        };
+        let want = w.c_u[0] * e[0] + w.c_u[1] * e[1] + w.c_t * t * t + ext;
+        assert!(
+            (cost - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "{cost} vs {want}"
+        );
+    }
+}

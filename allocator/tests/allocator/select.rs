@@ -365,3 +365,22 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn an_expected_input_term_replaces_the_difference_and_is_checked() {
+    let w = SelectionWeights::default();
+    let mut c = four();
+    // N = 30 carries E[(u − ũ)²] = (4, 1): 10·4 + 10·1 + 50·0.5² = 62.5, whatever its u.
+    c[1].input_sq_radps2 = Some([4.0, 1.0]);
+    let s = select(&c, &w, true).unwrap();
+    assert_relative_eq!(s.costs[1], 62.5, max_relative = 1e-12);
+    assert_relative_eq!(s.costs[0], 52.0, max_relative = 1e-12);
+    assert_eq!(s.index, 2, "N = 60 (45.525) is now the cheapest");
+    for bad in [[-1.0, 0.0], [f64::NAN, 0.0], [0.0, f64::INFINITY]] {
+        c[1].input_sq_radps2 = Some(bad);
+        assert!(
+            matches!(select(&c, &w, true), Err(AllocatorError::Invalid { .. })),
+            "{bad:?}"
+        );
+    }
+}

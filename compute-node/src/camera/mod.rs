@@ -29,6 +29,7 @@ pub mod render;
 pub mod rendered;
 pub mod tag_detection;
 pub mod tag_pattern;
+mod track;
 pub mod tracking;
 pub mod uav_ekf;
 pub mod ugv_ekf;

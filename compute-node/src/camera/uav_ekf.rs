@@ -15,27 +15,23 @@
 //! position noise into much noisier velocities, and the projection's low-pass follows anyway.
 //! The first measurement initialises `p = z`, `v = 0`, `P = diag(R, σ_v0²·I)`.
 
-use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use super::config::UavFilterConfig;
-use super::error::{CameraError, check_measurement};
+use super::error::CameraError;
+use super::track::{Motion, Track};
 
 /// 3-D constant-velocity Kalman filter (the "EKF" of chapter 4 for the target).
 #[derive(Debug, Clone)]
 pub struct UavEkf {
-    accel_psd: f64,
-    initial_velocity_var: f64,
-    state: Option<(f64, Vector6<f64>, Matrix6<f64>)>,
-    updates: u64,
-    rejected: u64,
+    track: Track<ConstantVelocity, 6>,
 }
 
-fn h() -> Matrix3x6<f64> {
-    Matrix3x6::new(
-        1.0, 0.0, 0.0, 0.0, 0.0, 0.0, //
-        0.0, 1.0, 0.0, 0.0, 0.0, 0.0, //
-        0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
-    )
+/// The model of the module docs.
+#[derive(Debug, Clone)]
+struct ConstantVelocity {
+    accel_psd: f64,
+    initial_velocity_var: f64,
 }
 
 /// `F(T)` and `Q(T)` of the module docs.
@@ -53,15 +49,37 @@ pub fn transition(dt_s: f64, accel_psd: f64) -> (Matrix6<f64>, Matrix6<f64>) {
     (f, q)
 }
 
+impl Motion<6> for ConstantVelocity {
+    const WHAT: (&'static str, &'static str) =
+        ("UAV position measurement", "UAV measurement covariance");
+
+    fn start(&self, z: &Vector3<f64>) -> Vector6<f64> {
+        Vector6::new(z[0], z[1], z[2], 0.0, 0.0, 0.0)
+    }
+
+    fn initial_var(&self) -> Vector6<f64> {
+        Vector6::repeat(self.initial_velocity_var)
+    }
+
+    fn predict(
+        &self,
+        x: &Vector6<f64>,
+        p: &Matrix6<f64>,
+        dt_s: f64,
+    ) -> (Vector6<f64>, Matrix6<f64>) {
+        let (f, q) = transition(dt_s, self.accel_psd);
+        (f * x, f * p * f.transpose() + q)
+    }
+}
+
 impl UavEkf {
     pub fn new(cfg: &UavFilterConfig) -> Result<Self, CameraError> {
         cfg.validate()?;
         Ok(Self {
-            accel_psd: cfg.accel_psd_m2_s3,
-            initial_velocity_var: cfg.initial_velocity_std_mps.powi(2),
-            state: None,
-            updates: 0,
-            rejected: 0,
+            track: Track::new(ConstantVelocity {
+                accel_psd: cfg.accel_psd_m2_s3,
+                initial_velocity_var: cfg.initial_velocity_std_mps.powi(2),
+            }),
         })
     }
 
@@ -74,108 +92,46 @@ impl UavEkf {
         z_m: &Vector3<f64>,
         r: &Matrix3<f64>,
     ) -> Result<(), CameraError> {
-        let res = self.try_update(t_s, z_m, r);
-        if res.is_err() {
-            self.rejected += 1;
-        }
-        res
-    }
-
-    fn try_update(
-        &mut self,
-        t_s: f64,
-        z: &Vector3<f64>,
-        r: &Matrix3<f64>,
-    ) -> Result<(), CameraError> {
-        check_measurement(
-            t_s,
-            z,
-            r,
-            "UAV position measurement",
-            "UAV measurement covariance",
-        )?;
-        let Some((last_s, x, p)) = self.state else {
-            if r.cholesky().is_none() {
-                return Err(CameraError::NotPositiveDefinite);
-            }
-            let mut p0 = Matrix6::identity() * self.initial_velocity_var;
-            p0.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
-            let mut x0 = Vector6::zeros();
-            x0.fixed_rows_mut::<3>(0).copy_from(z);
-            self.state = Some((t_s, x0, p0));
-            self.updates += 1;
-            return Ok(());
-        };
-        let (xp, pp) = self.predicted(last_s, &x, &p, t_s)?;
-        let h = h();
-        let s = h * pp * h.transpose() + r;
-        let s_chol = s.cholesky().ok_or(CameraError::NotPositiveDefinite)?;
-        // K = P Hᵀ S⁻¹, computed as (S⁻¹ H P)ᵀ since S and P are symmetric.
-        let k = s_chol.solve(&(h * pp)).transpose();
-        let x1 = xp + k * (z - h * xp);
-        let i_kh = Matrix6::identity() - k * h;
-        let p1 = i_kh * pp * i_kh.transpose() + k * r * k.transpose();
-        let p1 = (p1 + p1.transpose()) * 0.5;
-        self.state = Some((t_s, x1, p1));
-        self.updates += 1;
-        Ok(())
-    }
-
-    fn predicted(
-        &self,
-        last_s: f64,
-        x: &Vector6<f64>,
-        p: &Matrix6<f64>,
-        t_s: f64,
-    ) -> Result<(Vector6<f64>, Matrix6<f64>), CameraError> {
-        let dt = t_s - last_s;
-        if dt < 0.0 {
-            return Err(CameraError::TimeWentBack { last_s, t_s });
-        }
-        let (f, q) = transition(dt, self.accel_psd);
-        Ok((f * x, f * p * f.transpose() + q))
+        self.track.update(t_s, z_m, r)
     }
 
     /// The state `[p, v]` and covariance extrapolated to `t_s` (the filter is not changed);
     /// `None` before the first measurement or for a time before the last update.
     pub fn predict_to(&self, t_s: f64) -> Option<(Vector6<f64>, Matrix6<f64>)> {
-        let (last_s, x, p) = self.state.as_ref()?;
-        self.predicted(*last_s, x, p, t_s).ok()
+        self.track.predict_to(t_s)
     }
 
     pub fn is_initialized(&self) -> bool {
-        self.state.is_some()
+        self.track.state.is_some()
     }
 
     /// Time of the last update, s.
     pub fn stamp_s(&self) -> Option<f64> {
-        self.state.map(|s| s.0)
+        self.track.stamp_s()
     }
 
     /// Position estimate, m (zero before the first measurement).
     pub fn position(&self) -> Vector3<f64> {
-        self.state
-            .map_or(Vector3::zeros(), |s| s.1.fixed_rows::<3>(0).into_owned())
+        self.track.x().fixed_rows::<3>(0).into_owned()
     }
 
     /// Velocity estimate, m/s (zero before the first measurement).
     pub fn velocity(&self) -> Vector3<f64> {
-        self.state
-            .map_or(Vector3::zeros(), |s| s.1.fixed_rows::<3>(3).into_owned())
+        self.track.x().fixed_rows::<3>(3).into_owned()
     }
 
     /// State covariance (zero before the first measurement).
     pub fn covariance(&self) -> Matrix6<f64> {
-        self.state.map_or(Matrix6::zeros(), |s| s.2)
+        self.track.p()
     }
 
     /// Accepted measurements.
     pub fn updates(&self) -> u64 {
-        self.updates
+        self.track.updates
     }
 
     /// Rejected measurements (non-finite, out of order, ill-conditioned).
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.track.rejected
     }
 }

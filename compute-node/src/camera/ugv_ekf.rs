@@ -31,10 +31,11 @@
 //! `v = ω = 0`, `P = diag(R, σ_v0², σ_ω0²)`. Joseph-form update.
 
 use atoc_control::angle::wrap_pi;
-use nalgebra::{Matrix3, Matrix3x5, Matrix5, Vector2, Vector3, Vector5};
+use nalgebra::{Matrix3, Matrix5, Vector2, Vector3, Vector5};
 
 use super::config::UgvFilterConfig;
-use super::error::{CameraError, check_measurement};
+use super::error::CameraError;
+use super::track::{Motion, Track};
 
 /// `sinc(u) = sin(u)/u` and its derivative, with series near 0.
 #[inline]
@@ -75,41 +76,21 @@ pub fn unicycle_transition(x: &Vector5<f64>, dt_s: f64) -> (Vector5<f64>, Matrix
 /// Unicycle EKF for one UGV.
 #[derive(Debug, Clone)]
 pub struct UgvEkf {
+    track: Track<Unicycle, 5>,
+}
+
+/// The model of the module docs.
+#[derive(Debug, Clone)]
+struct Unicycle {
     q_v: f64,
     q_w: f64,
     q_p: f64,
     initial_speed_var: f64,
     initial_yaw_rate_var: f64,
-    state: Option<(f64, Vector5<f64>, Matrix5<f64>)>,
-    updates: u64,
-    rejected: u64,
 }
 
-fn h() -> Matrix3x5<f64> {
-    Matrix3x5::new(
-        1.0, 0.0, 0.0, 0.0, 0.0, //
-        0.0, 1.0, 0.0, 0.0, 0.0, //
-        0.0, 0.0, 1.0, 0.0, 0.0,
-    )
-}
-
-impl UgvEkf {
-    pub fn new(cfg: &UgvFilterConfig) -> Result<Self, CameraError> {
-        cfg.validate()?;
-        Ok(Self {
-            q_v: cfg.accel_psd_m2_s3,
-            q_w: cfg.yaw_accel_psd_rad2_s3,
-            q_p: cfg.position_psd_m2_s,
-            initial_speed_var: cfg.initial_speed_std_mps.powi(2),
-            initial_yaw_rate_var: cfg.initial_yaw_rate_std_radps.powi(2),
-            state: None,
-            updates: 0,
-            rejected: 0,
-        })
-    }
-
-    /// Process noise of the module docs for a step `dt_s` at mid-step heading `phi_rad`.
-    pub fn process_noise(&self, phi_rad: f64, dt_s: f64) -> Matrix5<f64> {
+impl Unicycle {
+    fn process_noise(&self, phi_rad: f64, dt_s: f64) -> Matrix5<f64> {
         let t = dt_s;
         let (s, c) = phi_rad.sin_cos();
         let hv = Vector2::new(c, s);
@@ -128,6 +109,61 @@ impl UgvEkf {
         q[(4, 4)] = self.q_w * t;
         q
     }
+}
+
+impl Motion<5> for Unicycle {
+    const WHAT: (&'static str, &'static str) =
+        ("UGV pose measurement", "UGV measurement covariance");
+
+    fn start(&self, z: &Vector3<f64>) -> Vector5<f64> {
+        Vector5::new(z[0], z[1], wrap_pi(z[2]), 0.0, 0.0)
+    }
+
+    fn initial_var(&self) -> Vector5<f64> {
+        Vector5::new(
+            0.0,
+            0.0,
+            0.0,
+            self.initial_speed_var,
+            self.initial_yaw_rate_var,
+        )
+    }
+
+    fn predict(
+        &self,
+        x: &Vector5<f64>,
+        p: &Matrix5<f64>,
+        dt_s: f64,
+    ) -> (Vector5<f64>, Matrix5<f64>) {
+        let (xn, f) = unicycle_transition(x, dt_s);
+        let q = self.process_noise(x[2] + x[4] * dt_s / 2.0, dt_s);
+        (xn, f * p * f.transpose() + q)
+    }
+
+    /// The tag yaw lives in (−π, π], the state's θ keeps counting turns.
+    fn innovation(&self, z: &Vector3<f64>, xp: &Vector5<f64>) -> Vector3<f64> {
+        Vector3::new(z[0] - xp[0], z[1] - xp[1], wrap_pi(z[2] - xp[2]))
+    }
+}
+
+impl UgvEkf {
+    pub fn new(cfg: &UgvFilterConfig) -> Result<Self, CameraError> {
+        cfg.validate()?;
+        Ok(Self {
+            track: Track::new(Unicycle {
+                q_v: cfg.accel_psd_m2_s3,
+                q_w: cfg.yaw_accel_psd_rad2_s3,
+                q_p: cfg.position_psd_m2_s,
+                initial_speed_var: cfg.initial_speed_std_mps.powi(2),
+                initial_yaw_rate_var: cfg.initial_yaw_rate_std_radps.powi(2),
+            }),
+        })
+    }
+
+    /// Process noise of the module docs for a step `dt_s` at mid-step heading `phi_rad`.
+    pub fn process_noise(&self, phi_rad: f64, dt_s: f64) -> Matrix5<f64> {
+        self.track.model.process_noise(phi_rad, dt_s)
+    }
 
     /// Predicts to `t_s` and fuses `z = [x, y, yaw]` (yaw in any 2π branch) with covariance
     /// `r`. On error the filter is unchanged and the rejection is counted.
@@ -137,88 +173,26 @@ impl UgvEkf {
         z: &Vector3<f64>,
         r: &Matrix3<f64>,
     ) -> Result<(), CameraError> {
-        let res = self.try_update(t_s, z, r);
-        if res.is_err() {
-            self.rejected += 1;
-        }
-        res
-    }
-
-    fn try_update(
-        &mut self,
-        t_s: f64,
-        z: &Vector3<f64>,
-        r: &Matrix3<f64>,
-    ) -> Result<(), CameraError> {
-        check_measurement(
-            t_s,
-            z,
-            r,
-            "UGV pose measurement",
-            "UGV measurement covariance",
-        )?;
-        let Some((last_s, x, p)) = self.state else {
-            if r.cholesky().is_none() {
-                return Err(CameraError::NotPositiveDefinite);
-            }
-            let mut p0 = Matrix5::zeros();
-            p0.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
-            p0[(3, 3)] = self.initial_speed_var;
-            p0[(4, 4)] = self.initial_yaw_rate_var;
-            let x0 = Vector5::new(z[0], z[1], wrap_pi(z[2]), 0.0, 0.0);
-            self.state = Some((t_s, x0, p0));
-            self.updates += 1;
-            return Ok(());
-        };
-        let (xp, pp) = self.predicted(last_s, &x, &p, t_s)?;
-        let h = h();
-        let s = h * pp * h.transpose() + r;
-        let s_chol = s.cholesky().ok_or(CameraError::NotPositiveDefinite)?;
-        let k = s_chol.solve(&(h * pp)).transpose();
-        let nu = Vector3::new(z[0] - xp[0], z[1] - xp[1], wrap_pi(z[2] - xp[2]));
-        let x1 = xp + k * nu;
-        let i_kh = Matrix5::identity() - k * h;
-        let p1 = i_kh * pp * i_kh.transpose() + k * r * k.transpose();
-        let p1 = (p1 + p1.transpose()) * 0.5;
-        self.state = Some((t_s, x1, p1));
-        self.updates += 1;
-        Ok(())
-    }
-
-    fn predicted(
-        &self,
-        last_s: f64,
-        x: &Vector5<f64>,
-        p: &Matrix5<f64>,
-        t_s: f64,
-    ) -> Result<(Vector5<f64>, Matrix5<f64>), CameraError> {
-        let dt = t_s - last_s;
-        if dt < 0.0 {
-            return Err(CameraError::TimeWentBack { last_s, t_s });
-        }
-        let (xn, f) = unicycle_transition(x, dt);
-        let q = self.process_noise(x[2] + x[4] * dt / 2.0, dt);
-        Ok((xn, f * p * f.transpose() + q))
+        self.track.update(t_s, z, r)
     }
 
     /// State and covariance extrapolated to `t_s` without changing the filter.
     pub fn predict_to(&self, t_s: f64) -> Option<(Vector5<f64>, Matrix5<f64>)> {
-        let (last_s, x, p) = self.state.as_ref()?;
-        self.predicted(*last_s, x, p, t_s).ok()
+        self.track.predict_to(t_s)
     }
 
     pub fn is_initialized(&self) -> bool {
-        self.state.is_some()
+        self.track.state.is_some()
     }
 
     /// Time of the last update, s.
     pub fn stamp_s(&self) -> Option<f64> {
-        self.state.map(|s| s.0)
+        self.track.stamp_s()
     }
 
     /// `[x, y, θ, v, ω]` (zero before the first measurement); θ unwrapped.
     pub fn state(&self) -> Vector5<f64> {
-        self.state.map_or(Vector5::zeros(), |s| s.1)
+        self.track.x()
     }
 
     /// Planar velocity `v·[cos θ, sin θ]`, m/s.
@@ -228,14 +202,14 @@ impl UgvEkf {
     }
 
     pub fn covariance(&self) -> Matrix5<f64> {
-        self.state.map_or(Matrix5::zeros(), |s| s.2)
+        self.track.p()
     }
 
     pub fn updates(&self) -> u64 {
-        self.updates
+        self.track.updates
     }
 
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.track.rejected
     }
 }

@@ -298,12 +298,16 @@ async fn over_zenoh_in_lockstep() {
         let bus = bus.clone();
         async move { within("put", bus.put(&key, m)).await.unwrap() }
     };
-    // Until the node's subscription exists, step 0 is lost: repeat it until estimates come.
+    // Until the node's subscriptions exist, steps are lost, and one subscription may start
+    // before another (a tick admitted without its truth refuses that truth as stale, and a
+    // repeated tick as out of order): go on stepping until estimates come.
+    let mut next = 0;
     within("the first estimates", async {
         loop {
-            for m in world_step(0) {
+            for m in world_step(next) {
                 publish(m).await;
             }
+            next += 1;
             if estimates
                 .recv_timeout(Duration::from_millis(200))
                 .await
@@ -314,10 +318,11 @@ async fn over_zenoh_in_lockstep() {
         }
     })
     .await;
+    let warm_up_ns = (next - 1) * TRUTH_NS;
     let ticks = 60; // 2.4 s
     let mut worst = Errors::default();
     let mut stale = 0;
-    for i in 1..=ticks * (TICK_NS / TRUTH_NS) {
+    for i in next..next + ticks * (TICK_NS / TRUTH_NS) {
         for m in world_step(i) {
             let tick = match &m {
                 Message::ClockTick(t) => Some(t.stamp_ns),
@@ -332,7 +337,8 @@ async fn over_zenoh_in_lockstep() {
                 if r.msg.stamp_ns() == Some(tk) {
                     got.push(r.msg);
                 } else {
-                    assert_eq!(r.msg.stamp_ns(), Some(0), "only step 0 repeats");
+                    let late = r.msg.stamp_ns().is_some_and(|t| t <= warm_up_ns);
+                    assert!(late, "only warm-up estimates come late: {:?}", r.msg);
                     stale += 1;
                 }
             }
@@ -344,7 +350,7 @@ async fn over_zenoh_in_lockstep() {
             assert!(matches!(&got[1], Message::CameraUgv(CameraUgv { .. })));
         }
     }
-    println!("{worst:?}, {stale} late step-0 estimates");
+    println!("{worst:?}, {stale} late warm-up estimates");
     assert_eq!(worst.invalid, 0, "valid once settled");
     assert!(worst.uav_pos_m < UAV_POS_TOL_M, "{worst:?}");
     assert!(worst.ugv_pos_m < UGV_POS_TOL_M, "{worst:?}");
