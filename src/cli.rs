@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 
 use crate::health_cmd;
 use crate::plot_cmd;
-use crate::{bench_cmd, certs, evaluate, router_cmd, run, solve_cmd, train};
+use crate::{bench_cmd, calibrate_cmd, certs, evaluate, router_cmd, run, solve_cmd, train};
 use crate::{echo_cmd, list_cmd, record_cmd};
 
 #[derive(Parser, Debug)]
@@ -41,6 +41,8 @@ pub enum Cmd {
     Train(train::TrainArgs),
     /// The GP allocator against always-N_max and the oracle: regret, time saved, tracking.
     Evaluate(evaluate::EvaluateArgs),
+    /// Fit the allocator's input-term calibration on audited runs and write it into a model.
+    Calibrate(calibrate_cmd::CalibrateArgs),
     /// Print every sample of a key expression as one JSON line (decoded, whatever the format).
     Echo(echo_cmd::EchoArgs),
     /// The live services of a world and its keys with their rates.
@@ -66,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Run(args) => run::run(args),
         Cmd::Train(args) => train::run(&args),
         Cmd::Evaluate(args) => evaluate::run(&args),
+        Cmd::Calibrate(args) => calibrate_cmd::run(&args),
         Cmd::Echo(args) => echo_cmd::run(args),
         Cmd::List(args) => list_cmd::run(args),
         Cmd::Record(args) => record_cmd::run(args),

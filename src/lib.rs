@@ -1,6 +1,7 @@
 //! The `atoc` command: subcommands over the workspace's libraries.
 pub mod bench;
 pub mod bench_cmd;
+pub mod calibrate_cmd;
 pub mod certs;
 pub mod cli;
 pub mod echo_cmd;

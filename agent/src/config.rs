@@ -95,6 +95,9 @@ pub struct AllocatorConfig {
     /// time unit, so `c_T T²` weighed about `c_T` for N_max against the input term; measuring
     /// times in this system's N_max time keeps that balance on any processor.
     pub time_scale_from_model: bool,
+    /// Apply the model's input-term calibration when it has one (`meta.calibration`, fitted
+    /// by `atoc calibrate`; `atoc_allocator::calibration`); `false`: eq. 7.2.1 as written.
+    pub calibrated: bool,
     /// Placement of a choice whose predicted onboard time reaches T_ext.
     pub remote_placement: PlacementMode,
     /// Also solve every horizon each period and score the choice against the oracle.
@@ -118,6 +121,7 @@ impl Default for AllocatorConfig {
             model: "allocator-model.json".into(),
             weights: SelectionWeights::default(),
             time_scale_from_model: true,
+            calibrated: true,
             remote_placement: PlacementMode::RemoteWithFallback,
             audit: false,
             apply: AllocatorApply::Allocator,

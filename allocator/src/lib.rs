@@ -19,11 +19,13 @@
 //!   read and written as CSV with a metadata header ([`csv`]);
 //! - [`fit`]: the 12 GPs of the bank from a dataset, and [`validation`]: MSE/RMSE in the layout
 //!   of Tables 7.3/7.4 and the (true, predicted) pairs of the plots (drawn by `atoc-plot`);
-//! - [`model_file`]: the versioned model the agent loads (bank + what it was trained for).
+//! - [`model_file`]: the versioned model the agent loads (bank + what it was trained for);
+//! - [`calibration`]: the input term's scale and per-horizon offsets, fitted on audited runs.
 //!
 //! Time comes in as an argument (a [`atoc_nmpc::Clock`] for measuring solve times); files are
 //! written through `std::io::Write`.
 
+pub mod calibration;
 pub mod csv;
 pub mod dataset;
 pub mod error;

@@ -11,6 +11,7 @@ use atoc_gp::{GpBank, GpKey, GpOutput, PredictWorkspace};
 use atoc_nmpc::NmpcConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::InputCalibration;
 use crate::dataset::{Dataset, Split};
 use crate::error::AllocatorError;
 use crate::features::FeatureSet;
@@ -65,6 +66,10 @@ pub struct ModelMeta {
     /// that a shipped model says how to make it again.
     #[serde(default)]
     pub train_config: Option<serde_json::Value>,
+    /// The input-term calibration fitted on audited runs (`atoc calibrate`); `None`: eq.
+    /// 7.2.1 as written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<InputCalibration>,
 }
 
 impl ModelMeta {
@@ -90,6 +95,7 @@ impl ModelMeta {
             n_validation: count(Split::Validation),
             notes: notes.into(),
             train_config: None,
+            calibration: None,
         }
     }
 }
@@ -130,7 +136,7 @@ fn key(horizon: u16, output: GpOutput) -> GpKey {
 
 impl AllocatorModel {
     /// Checks: horizons non-empty and strictly ascending, feature names those of this build,
-    /// `cpu_factor` finite and > 0, bank dimension that of the feature set, and the bank holds exactly the three
+    /// `cpu_factor` finite and > 0, a calibration valid for the horizons, bank dimension that of the feature set, and the bank holds exactly the three
     /// outputs of every horizon (nothing else).
     pub fn new(meta: ModelMeta, bank: GpBank) -> Result<Self, AllocatorError> {
         if meta.horizons.is_empty() {
@@ -165,6 +171,9 @@ impl AllocatorModel {
                 "meta.cpu_factor",
                 format!("{} (must be finite and > 0)", meta.cpu_factor),
             ));
+        }
+        if let Some(c) = &meta.calibration {
+            c.validate(meta.horizons.len())?;
         }
         if bank.dim() != meta.feature_set.dim() {
             return Err(AllocatorError::invalid(

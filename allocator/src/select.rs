@@ -130,6 +130,10 @@ pub struct Candidate {
     /// per wheel, `E[(u_i − ũ)²]` \[(rad/s)²\], when the model predicts that instead of `u_i`
     /// ([`crate::model_file::InputTargets::SquaredDifference`]); `None`: from `u_radps`.
     pub input_sq_radps2: Option<[f64; 2]>,
+    /// The input term enters as `input_scale · term + input_offset` (a model's
+    /// [`crate::calibration::InputCalibration`]); 1 and 0 are eq. 7.2.1 as written.
+    pub input_scale: f64,
+    pub input_offset: f64,
 }
 
 impl Candidate {
@@ -141,8 +145,97 @@ impl Candidate {
             time_s,
             remote_time_s: None,
             input_sq_radps2: None,
+            input_scale: 1.0,
+            input_offset: 0.0,
         }
     }
+
+    /// `(C_u-weighted input term, before calibration)`: `(u − ũ)ᵀ C_u (u − ũ)`, or `C_u ·
+    /// E[(u − ũ)²]` from [`Self::input_sq_radps2`].
+    pub fn input_term(&self, u_ref: [f64; 2], w: &SelectionWeights) -> f64 {
+        let sq = self.input_sq_radps2.unwrap_or_else(|| {
+            let du = [self.u_radps[0] - u_ref[0], self.u_radps[1] - u_ref[1]];
+            [du[0] * du[0], du[1] * du[1]]
+        });
+        w.c_u[0] * sq[0] + w.c_u[1] * sq[1]
+    }
+}
+
+/// How a candidate is priced apart from its input term (eq. 7.2.1, module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pricing {
+    /// The cost without the input term: time term, plus `c_ext` where external or fitting
+    /// nowhere.
+    pub rest: f64,
+    /// Solved on a node (or, without remote times, `T_i ≥ T_ext`).
+    pub external: bool,
+    /// Fits the budget neither onboard nor on a node (runs onboard if chosen).
+    pub fits_nowhere: bool,
+}
+
+impl Pricing {
+    /// Whether the candidate may be chosen while another one is eligible.
+    pub fn eligible(&self, remote_available: bool) -> bool {
+        !self.fits_nowhere && (!self.external || remote_available)
+    }
+}
+
+/// The pricing of `c` (module docs): where it runs and what that costs besides the input term.
+pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pricing {
+    let time = |s: f64| {
+        let t = s / w.time_scale_s;
+        w.c_t * t * t
+    };
+    let onboard = time(c.time_s);
+    match c.remote_time_s {
+        None => {
+            let external = w.is_external(c.time_s);
+            Pricing {
+                rest: onboard + if external { w.c_ext } else { 0.0 },
+                external,
+                fits_nowhere: false,
+            }
+        }
+        Some(r) => {
+            let on_fits = !w.is_external(c.time_s);
+            let remote = (remote_available && r.is_finite() && r >= 0.0 && !w.is_external(r))
+                .then(|| time(r) + w.c_ext);
+            let (rest, external, fits_nowhere) = match remote {
+                Some(rc) if !on_fits || rc < onboard => (rc, true, false),
+                _ if on_fits => (onboard, false, false),
+                // Runs onboard if chosen (nothing better exists), priced as external.
+                _ => (onboard + w.c_ext, false, true),
+            };
+            Pricing {
+                rest,
+                external,
+                fits_nowhere,
+            }
+        }
+    }
+}
+
+/// The index of the smallest of `costs` among those `eligible` flags allow (all of them
+/// when none is eligible); ties go to the smaller horizon.
+pub fn argmin_eligible(
+    costs: &[f64],
+    eligible: impl Fn(usize) -> bool,
+    horizon: impl Fn(usize) -> u16,
+) -> Option<usize> {
+    let none_eligible = !(0..costs.len()).any(&eligible);
+    let mut best: Option<usize> = None;
+    for i in 0..costs.len() {
+        if !eligible(i) && !none_eligible {
+            continue;
+        }
+        best = match best {
+            Some(b) if costs[b] < costs[i] || (costs[b] == costs[i] && horizon(b) < horizon(i)) => {
+                Some(b)
+            }
+            _ => Some(i),
+        };
+    }
+    best
 }
 
 /// The choice and what it was made from (for telemetry).
@@ -229,7 +322,7 @@ pub fn select_into(
         }
     }
     let u_ref = cands[reference].u_radps;
-    // Per candidate: placed remotely / fits nowhere (eligible only if none fits).
+    // Per candidate: fits nowhere (eligible only if none fits).
     let mut fits_nowhere: u64 = 0;
     for (i, ((c, cost), ext)) in cands
         .iter()
@@ -237,42 +330,28 @@ pub fn select_into(
         .zip(external.iter_mut())
         .enumerate()
     {
-        let sq = c.input_sq_radps2.unwrap_or_else(|| {
-            let du = [c.u_radps[0] - u_ref[0], c.u_radps[1] - u_ref[1]];
-            [du[0] * du[0], du[1] * du[1]]
-        });
-        let input = w.c_u[0] * sq[0] + w.c_u[1] * sq[1];
-        let time = |s: f64| {
-            let t = s / w.time_scale_s;
-            w.c_t * t * t
-        };
-        let onboard = input + time(c.time_s);
-        match c.remote_time_s {
-            None => {
-                *ext = w.is_external(c.time_s);
-                *cost = onboard + if *ext { w.c_ext } else { 0.0 };
-            }
-            Some(r) => {
-                let on_fits = !w.is_external(c.time_s);
-                let remote = (remote_available && r.is_finite() && r >= 0.0 && !w.is_external(r))
-                    .then(|| input + time(r) + w.c_ext);
-                (*cost, *ext) = match remote {
-                    Some(rc) if !on_fits || rc < onboard => (rc, true),
-                    _ if on_fits => (onboard, false),
-                    _ => {
-                        if i >= 64 {
-                            return Err(AllocatorError::invalid(
-                                "candidates",
-                                format!("{} (at most 64 with remote times)", cands.len()),
-                            ));
-                        }
-                        // Runs onboard if chosen (nothing better exists), priced as external.
-                        fits_nowhere |= 1 << i;
-                        (onboard + w.c_ext, false)
-                    }
-                };
-            }
+        if !(c.input_scale.is_finite() && c.input_scale >= 0.0 && c.input_offset.is_finite()) {
+            return Err(AllocatorError::invalid(
+                "candidate",
+                format!(
+                    "N={}: input calibration {} · term + {} (need a finite scale ≥ 0 and a \
+                     finite offset)",
+                    c.horizon, c.input_scale, c.input_offset
+                ),
+            ));
         }
+        let p = price(c, w, remote_available);
+        if p.fits_nowhere {
+            if i >= 64 {
+                return Err(AllocatorError::invalid(
+                    "candidates",
+                    format!("{} (at most 64 with remote times)", cands.len()),
+                ));
+            }
+            fits_nowhere |= 1 << i;
+        }
+        *ext = p.external;
+        *cost = c.input_scale * c.input_term(u_ref, w) + c.input_offset + p.rest;
     }
     // Large but finite inputs can still overflow the squares.
     if let Some(i) = costs.iter().position(|c| !c.is_finite()) {
@@ -282,24 +361,10 @@ pub fn select_into(
         ));
     }
     // Ineligible: needs a node that is not there, or fits no budget at all.
-    let ineligible =
-        |i: usize| (i < 64 && fits_nowhere & (1 << i) != 0) || (external[i] && !remote_available);
-    let none_eligible = (0..cands.len()).all(ineligible);
-    let mut best: Option<usize> = None;
-    for i in 0..cands.len() {
-        if ineligible(i) && !none_eligible {
-            continue;
-        }
-        best = match best {
-            Some(b)
-                if costs[b] < costs[i]
-                    || (costs[b] == costs[i] && cands[b].horizon < cands[i].horizon) =>
-            {
-                Some(b)
-            }
-            _ => Some(i),
-        };
-    }
+    let eligible = |i: usize| {
+        !((i < 64 && fits_nowhere & (1 << i) != 0) || (external[i] && !remote_available))
+    };
+    let best = argmin_eligible(costs, eligible, |i| cands[i].horizon);
     // At least one candidate is eligible: an internal one, or all of them.
     best.ok_or_else(|| AllocatorError::Empty("eligible candidates".into()))
 }

@@ -131,6 +131,19 @@ mod tests {
                 model.meta.train_config.is_some(),
                 "the file records its config"
             );
+            // Calibrated on audited runs at a seed apart from the evaluated ones (models/README.md).
+            let cal = model.meta.calibration.as_ref().unwrap_or_else(|| {
+                panic!(
+                    "{}: not calibrated (atoc calibrate --write)",
+                    profile.name()
+                )
+            });
+            assert!(
+                cal.fitted_on.contains("--seed 101") && cal.fitted_on.contains(profile.name()),
+                "{}: {}",
+                profile.name(),
+                cal.fitted_on
+            );
             assert!(
                 model.meta.problem_fingerprint() == agent.nmpc.problem_fingerprint(&agent.ddr),
                 "{}: the model's problem is the run's",

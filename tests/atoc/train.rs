@@ -122,6 +122,53 @@ fn train_then_chase_with_the_model() {
     assert_eq!(audit["steps"].as_u64().unwrap(), decisions);
     assert!(audit["regret_fraction"].as_f64().unwrap() >= 0.0);
 
+    // Calibrating the input term on audited runs writes it into a copy of the model, which
+    // then runs.
+    let calibrated = dir.join("calibrated.json");
+    let out = atoc(&[
+        "calibrate",
+        "--model",
+        model.to_str().unwrap(),
+        "--scenarios",
+        "thesis,hover_line",
+        "--duration-s",
+        "3",
+        "--write",
+        calibrated.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("hover_line") && stdout.contains("pooled"),
+        "{stdout}"
+    );
+    let m: Value = serde_json::from_slice(&std::fs::read(&calibrated).unwrap()).unwrap();
+    let cal = &m["meta"]["calibration"];
+    assert_eq!(cal["input_offset"].as_array().unwrap().len(), 2, "{cal}");
+    assert_eq!(cal["input_offset"][1], 0.0, "N_max's offset is 0");
+    assert!(cal["input_scale"].as_f64().unwrap() >= 0.0);
+    assert!(
+        cal["fitted_on"].as_str().unwrap().contains("--seed 101"),
+        "{cal}"
+    );
+    let out = atoc(&[
+        "run",
+        "--model",
+        calibrated.to_str().unwrap(),
+        "--duration-s",
+        "2",
+        "--modeled-timing",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
     // A model trained for another CPU factor or other NMPC weights is refused, clearly.
     let shipped = atoc::run::DEFAULT_RUN_TOML;
     assert!(shipped.contains("cpu_factor = 5.0") && shipped.contains("r_right = 0.1"));

@@ -11,7 +11,8 @@
 //! `Σ_k (J_k(chosen) − J_k(oracle)) / Σ_k J_k(oracle)`, and the prediction errors. Its solves
 //! are not timed into the run: they are extra work done for the report only.
 
-use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
+use atoc_allocator::calibration::CalibrationSet;
+use atoc_allocator::select::{Candidate, SelectionWeights, price, select_into};
 use atoc_bus::MonotonicClock;
 use atoc_control::DdrModel;
 use atoc_nmpc::{Clock, NmpcSolver, WarmStart};
@@ -32,6 +33,9 @@ struct ErrorSums {
     t: f64,
 }
 
+/// Periods kept for calibration: about 2 h at 25 Hz, so a long audited run stays bounded.
+pub const CALIBRATION_PERIODS_MAX: usize = 200_000;
+
 /// Solves every candidate for real (module docs).
 pub(super) struct Oracle {
     solver: NmpcSolver,
@@ -46,6 +50,10 @@ pub(super) struct Oracle {
     errors: Vec<ErrorSums>,
     /// Per candidate: Σ_k J_k had it been chosen in every scored step.
     cost_constant: Vec<f64>,
+    /// Per candidate of the scored step: predicted input term, rest of the cost, eligible.
+    calib_input: Vec<f64>,
+    calib_rest: Vec<f64>,
+    calib_eligible: Vec<bool>,
     report: AuditReport,
 }
 
@@ -70,8 +78,12 @@ impl Oracle {
             external: vec![false; horizons],
             errors: vec![ErrorSums::default(); horizons],
             cost_constant: vec![0.0; horizons],
+            calib_input: vec![0.0; horizons],
+            calib_rest: vec![0.0; horizons],
+            calib_eligible: vec![false; horizons],
             report: AuditReport {
                 applied_oracle: apply,
+                calibration: CalibrationSet::new(horizons),
                 ..AuditReport::default()
             },
         })
@@ -148,6 +160,7 @@ impl Oracle {
             oracle = horizons[best].get(),
             cost_chosen = self.costs[chosen],
             cost_oracle = self.costs[best],
+            costs = ?self.costs,
             actual = ?self.actual.iter().map(|a| (a.u_radps, a.time_s)).collect::<Vec<_>>(),
             predicted = ?predicted.iter().map(|p| (p.u_radps, p.input_sq_radps2, p.time_s)).collect::<Vec<_>>(),
             "audited period"
@@ -161,6 +174,7 @@ impl Oracle {
         for (sum, c) in self.cost_constant.iter_mut().zip(&self.costs) {
             *sum += c;
         }
+        self.record_calibration(predicted, weights, remote_available);
         for ((e, p), a) in self.errors.iter_mut().zip(predicted).zip(&self.actual) {
             let (dr, dl, dt) = (
                 p.u_radps[0] - a.u_radps[0],
@@ -174,6 +188,37 @@ impl Oracle {
             e.t += a.time_s;
         }
         Some(best)
+    }
+
+    /// Adds the scored period to the calibration set (uncalibrated predicted input terms).
+    fn record_calibration(
+        &mut self,
+        predicted: &[Candidate],
+        weights: &SelectionWeights,
+        remote_available: bool,
+    ) {
+        let set = &mut self.report.calibration;
+        if set.len() >= CALIBRATION_PERIODS_MAX || predicted.len() != self.costs.len() {
+            return;
+        }
+        // The model's horizons ascend: the last is N_max, the reference.
+        let Some(u_ref) = predicted.last().map(|c| c.u_radps) else {
+            return;
+        };
+        for (i, c) in predicted.iter().enumerate() {
+            let p = price(c, weights, remote_available);
+            self.calib_input[i] = c.input_term(u_ref, weights);
+            self.calib_rest[i] = p.rest;
+            self.calib_eligible[i] = p.eligible(remote_available);
+        }
+        if let Err(e) = set.push(
+            &self.calib_input,
+            &self.calib_rest,
+            &self.calib_eligible,
+            &self.costs,
+        ) {
+            tracing::debug!(error = %e, "audited period not kept for calibration");
+        }
     }
 
     pub(super) fn report(&self, horizons: &[Horizon]) -> AuditReport {

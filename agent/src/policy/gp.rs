@@ -16,6 +16,11 @@
 //! solve over budget, one probe every `remote_probe_s` is priced at the modeled transport, so
 //! a link that recovered is seen again.
 //!
+//! **Calibration.** When the model carries one (`meta.calibration`, fitted by `atoc
+//! calibrate`) and `calibrated` is set, each candidate's predicted input term enters as
+//! `s · term + b_i` ([`atoc_allocator::calibration`]): the predictions are weighed by what
+//! they proved worth on audited runs.
+//!
 //! With `audit = true` an oracle also solves every candidate each period and scores the
 //! choice; with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
 //! what better predictions could give).
@@ -23,6 +28,7 @@
 //! The allocator crate counts horizons as `u16`; they become [`Horizon`]s here, once, when
 //! the model is loaded.
 
+use atoc_allocator::calibration::InputCalibration;
 use atoc_allocator::model_file::{AllocatorModel, Predictor};
 use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
 use atoc_protocol::{Horizon, HorizonPrediction};
@@ -40,6 +46,8 @@ pub struct AllocatorPolicy {
     /// The model's horizons, in the order of its predictions.
     horizons: Vec<Horizon>,
     weights: SelectionWeights,
+    /// The model's input-term calibration, when it has one and `calibrated` is set.
+    calibration: Option<InputCalibration>,
     remote_placement: PlacementMode,
     fallback_horizon: Horizon,
     predicted: Vec<Candidate>,
@@ -117,7 +125,9 @@ impl AllocatorPolicy {
         } else {
             None
         };
+        let calibration = a.calibrated.then(|| meta.calibration.clone()).flatten();
         Ok(Self {
+            calibration,
             predictor: model.predictor(),
             model,
             horizons,
@@ -187,6 +197,12 @@ impl Policy for AllocatorPolicy {
             tracing::warn!(error = %e, "allocator prediction failed; fallback horizon");
             return self.fallback();
         }
+        if let Some(cal) = &self.calibration {
+            for (c, &b) in self.predicted.iter_mut().zip(&cal.input_offset) {
+                c.input_scale = cal.input_scale;
+                c.input_offset = b;
+            }
+        }
         let remote = ctx.live_nodes > 0;
         let link_s = self.link_s(ctx);
         set_remote_times(&mut self.predicted, link_s, self.cpu_factor);
@@ -200,6 +216,7 @@ impl Policy for AllocatorPolicy {
             tracing::warn!("allocator selection failed; fallback horizon");
             return self.fallback();
         };
+        tracing::trace!(costs = ?self.costs, "allocator costs");
         let predictions = self
             .horizons
             .iter()

@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 
+use atoc_allocator::calibration::CalibrationSet;
 use atoc_protocol::Horizon;
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +50,11 @@ pub struct AuditReport {
     pub prediction_rms: Vec<PredictionError>,
     /// Audit solves that failed (the step is then not scored).
     pub solver_errors: u64,
+    /// The scored periods as `atoc calibrate` fits on them (uncalibrated predicted input
+    /// terms, the rest of each predicted cost, eligibility, actual costs), at most
+    /// [`super::audit::CALIBRATION_PERIODS_MAX`]; in-process only (not serialized).
+    #[serde(skip)]
+    pub calibration: CalibrationSet,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

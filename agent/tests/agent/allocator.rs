@@ -412,3 +412,69 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
     assert_eq!(r.remote_choices.get(&twenty), Some(&2));
     assert_eq!(r.remote_by_second, vec![[2, 1], [2, 1]]);
 }
+
+/// The model's calibration enters the choice as `s · input term + b_i`, `calibrated = false`
+/// ignores it, and the audit records the periods so that replaying them with the calibration
+/// gives the choices the policy made.
+#[test]
+fn the_calibration_weighs_the_predicted_input_term() {
+    use atoc_allocator::calibration::InputCalibration;
+    let mut cfg = agent_config();
+    cfg.policy.allocator.audit = true;
+    let mut m = model(&cfg);
+    let weights = {
+        let mut w = cfg.policy.allocator.weights.clone();
+        w.time_scale_s = m.mean_solve_time_s(20).unwrap();
+        w
+    };
+    let cal = InputCalibration {
+        input_scale: 0.3,
+        input_offset: vec![4.0, -2.0, 0.0],
+        fitted_on: "test".into(),
+    };
+    m.meta.calibration = Some(cal.clone());
+    let mut calibrated = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
+    let mut raw_cfg = cfg.clone();
+    raw_cfg.policy.allocator.calibrated = false;
+    let mut raw = AllocatorPolicy::new(m.clone(), &raw_cfg).unwrap();
+    let mut predictor = m.predictor();
+    let mut cands: Vec<Candidate> = Vec::new();
+    let (mut differ, mut chosen) = (0, Vec::new());
+    for (x, t) in situations(60) {
+        let c = decide(&mut calibrated, &cfg, &x, &t, 0);
+        let r = decide(&mut raw, &raw_cfg, &x, &t, 0);
+        predictor
+            .predict(&m, &Features::new(&x, &t).gp_input(), &mut cands)
+            .unwrap();
+        assert_eq!(
+            r.horizon.get(),
+            cands[select(&cands, &weights, false).unwrap().index].horizon
+        );
+        for (k, &b) in cands.iter_mut().zip(&cal.input_offset) {
+            k.input_scale = cal.input_scale;
+            k.input_offset = b;
+        }
+        let sel = select(&cands, &weights, false).unwrap();
+        assert_eq!(c.horizon.get(), cands[sel.index].horizon);
+        differ += usize::from(c.horizon != r.horizon);
+        chosen.push(sel.index);
+    }
+    assert!(differ > 0, "the calibration changed no choice");
+    // The audit's record replays to the same choices: its regret with the calibration is
+    // the regret the policy's own choices scored.
+    let audit = calibrated.allocator_report().unwrap().audit.unwrap();
+    assert_eq!(audit.calibration.len(), 60);
+    let replayed = audit.calibration.regret(cal.input_scale, &cal.input_offset);
+    assert!(
+        (replayed - audit.regret_fraction).abs() <= 1e-9 * audit.regret_fraction.max(1.0),
+        "replay {replayed} vs audit {}",
+        audit.regret_fraction
+    );
+    // An invalid calibration is refused when the model is made.
+    let mut bad = m.meta.clone();
+    bad.calibration = Some(InputCalibration {
+        input_offset: vec![0.0; 2],
+        ..cal
+    });
+    assert!(AllocatorModel::new(bad, m.bank.clone()).is_err());
+}

@@ -1,4 +1,5 @@
 //! The integration tests of allocator, one binary (one link for all of them).
+mod calibration;
 mod common;
 mod csv;
 mod dataset;

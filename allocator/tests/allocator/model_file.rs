@@ -3,6 +3,7 @@
 
 use crate::common::{feature_sample, random_features, tiny_gp};
 
+use atoc_allocator::calibration::InputCalibration;
 use atoc_allocator::features::FeatureSet;
 use atoc_test_support::allocated as allocations;
 
@@ -357,6 +358,21 @@ fn new_checks_the_bank_against_the_meta() {
         },
         bank(),
     );
+    // A calibration for another number of horizons, or with a negative scale.
+    let calibrated = |scale: f64, offsets: Vec<f64>| ModelMeta {
+        calibration: Some(InputCalibration {
+            input_scale: scale,
+            input_offset: offsets,
+            fitted_on: String::new(),
+        }),
+        ..meta.clone()
+    };
+    invalid(calibrated(1.0, vec![0.0, 0.0, 0.0]), bank());
+    invalid(calibrated(-0.1, vec![0.0, 0.0]), bank());
+    invalid(calibrated(0.5, vec![f64::NAN, 0.0]), bank());
+    let ok = AllocatorModel::new(calibrated(0.5, vec![-20.0, 0.0]), bank()).unwrap();
+    let back = AllocatorModel::from_bytes(&ok.to_bytes()).unwrap();
+    assert_eq!(back.meta.calibration, ok.meta.calibration);
 }
 
 #[test]
