@@ -14,7 +14,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use atoc_agent::{AllocatorApply, PolicyKind};
 use atoc_allocator::calibration::{CalibrationSet, fit};
-use atoc_allocator::model_file::AllocatorModel;
 use atoc_protocol::WireFormat;
 use clap::Args;
 
@@ -69,9 +68,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     })?;
     let mut agent = base.agent.clone();
     agent.policy.allocator.model = args.model.clone();
-    let bytes = atoc_agent::policy::model_bytes(&agent)?;
-    let mut model = AllocatorModel::from_bytes(&bytes)
-        .with_context(|| format!("{} (make one with `atoc train`)", args.model))?;
+    let mut model = atoc_agent::policy::load_model(&agent)?;
     let k = model.meta.horizons.len();
 
     let rt = tokio::runtime::Runtime::new().context("starting the tokio runtime")?;

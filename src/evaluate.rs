@@ -11,7 +11,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use atoc_agent::{AllocatorApply, AllocatorReport, PlacementMode, PolicyKind};
-use atoc_allocator::model_file::AllocatorModel;
 use atoc_protocol::WireFormat;
 use clap::Args;
 use serde::Serialize;
@@ -109,9 +108,7 @@ pub fn run(args: &EvaluateArgs) -> Result<()> {
         ..RunArgs::default()
     })?;
     base.agent.policy.allocator.model = args.model.clone();
-    let bytes = atoc_agent::policy::model_bytes(&base.agent)?;
-    let model = AllocatorModel::from_bytes(&bytes)
-        .with_context(|| format!("{} (make one with `atoc train`)", args.model))?;
+    let model = atoc_agent::policy::load_model(&base.agent)?;
     let n_max = *model
         .meta
         .horizons

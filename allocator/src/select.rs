@@ -322,14 +322,7 @@ pub fn select_into(
         }
     }
     let u_ref = cands[reference].u_radps;
-    // Per candidate: fits nowhere (eligible only if none fits).
-    let mut fits_nowhere: u64 = 0;
-    for (i, ((c, cost), ext)) in cands
-        .iter()
-        .zip(costs.iter_mut())
-        .zip(external.iter_mut())
-        .enumerate()
-    {
+    for ((c, cost), ext) in cands.iter().zip(costs.iter_mut()).zip(external.iter_mut()) {
         if !(c.input_scale.is_finite() && c.input_scale >= 0.0 && c.input_offset.is_finite()) {
             return Err(AllocatorError::invalid(
                 "candidate",
@@ -341,15 +334,6 @@ pub fn select_into(
             ));
         }
         let p = price(c, w, remote_available);
-        if p.fits_nowhere {
-            if i >= 64 {
-                return Err(AllocatorError::invalid(
-                    "candidates",
-                    format!("{} (at most 64 with remote times)", cands.len()),
-                ));
-            }
-            fits_nowhere |= 1 << i;
-        }
         *ext = p.external;
         *cost = c.input_scale * c.input_term(u_ref, w) + c.input_offset + p.rest;
     }
@@ -360,10 +344,8 @@ pub fn select_into(
             format!("N={}: cost overflows", cands[i].horizon),
         ));
     }
-    // Ineligible: needs a node that is not there, or fits no budget at all.
-    let eligible = |i: usize| {
-        !((i < 64 && fits_nowhere & (1 << i) != 0) || (external[i] && !remote_available))
-    };
+    // Ineligible: needs a node that is not there, or fits no budget at all ([`Pricing`]).
+    let eligible = |i: usize| price(&cands[i], w, remote_available).eligible(remote_available);
     let best = argmin_eligible(costs, eligible, |i| cands[i].horizon);
     // At least one candidate is eligible: an internal one, or all of them.
     best.ok_or_else(|| AllocatorError::Empty("eligible candidates".into()))

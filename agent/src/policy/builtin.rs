@@ -4,6 +4,8 @@
 
 use std::borrow::Cow;
 
+use atoc_allocator::model_file::AllocatorModel;
+
 use crate::config::AgentConfig;
 use crate::delay::CpuProfile;
 use crate::error::ConfigError;
@@ -63,4 +65,13 @@ pub fn model_bytes(cfg: &AgentConfig) -> Result<Cow<'static, [u8]>, ConfigError>
     std::fs::read(path)
         .map(Cow::Owned)
         .map_err(|e| invalid(format!("reading {path}: {e} (make one with `atoc train`)")))
+}
+
+/// The model `policy.allocator.model` names, read and checked ([`AllocatorModel::from_bytes`]).
+pub fn load_model(cfg: &AgentConfig) -> Result<AllocatorModel, ConfigError> {
+    let bytes = model_bytes(cfg)?;
+    AllocatorModel::from_bytes(&bytes).map_err(|e| ConfigError::Invalid {
+        field: "policy.allocator.model",
+        reason: format!("{}: {e}", cfg.policy.allocator.model),
+    })
 }

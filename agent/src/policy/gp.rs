@@ -148,10 +148,7 @@ impl AllocatorPolicy {
 
     /// Reads the model the configuration names (a file, or the built-in one).
     pub fn from_config(cfg: &AgentConfig) -> Result<Self, ConfigError> {
-        let bytes = super::builtin::model_bytes(cfg)?;
-        let model = AllocatorModel::from_bytes(&bytes)
-            .map_err(|e| invalid_model(format!("{}: {e}", cfg.policy.allocator.model)))?;
-        Self::new(model, cfg)
+        Self::new(super::builtin::load_model(cfg)?, cfg)
     }
 
     /// The transport the remote candidates are priced with: the fastest live node's estimate,

@@ -13,7 +13,7 @@ mod fixed;
 mod gp;
 mod report;
 
-pub use builtin::{BUILTIN_MODEL, builtin_model_bytes, model_bytes, profile_of};
+pub use builtin::{BUILTIN_MODEL, builtin_model_bytes, load_model, model_bytes, profile_of};
 pub use choice::{Choice, Features, Policy, PolicyContext};
 pub use fixed::FixedPolicy;
 pub use gp::AllocatorPolicy;
