@@ -499,10 +499,8 @@ impl AgentCore {
         // A solution, in time or late, is the newest plan: it is held from now on (a late one
         // only after this period's hold above).
         if let Some(s) = solution {
-            self.sequence = Some(Sequence {
-                inputs: s.inputs,
-                origin_ns: t_k,
-            });
+            let prev = self.sequence.take();
+            self.sequence = Some(Sequence::succeeding(prev, s.inputs, t_k, self.ts_ns));
         }
         self.emit(t_k, emitted, Some(meta))
     }

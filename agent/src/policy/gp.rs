@@ -12,9 +12,9 @@
 //! node's solve, `T_i / cpu_factor` (the node is the machine the times were measured on). A
 //! candidate goes to the node when that fits the budget `T_ext` and costs less than onboard
 //! (Gu, Pezzutto, Schenato, Dey 2025): small horizons stay onboard, large ones leave on a
-//! fast link and come back when the link slows. While the link estimate puts every remote
-//! solve over budget, one probe every `remote_probe_s` is priced at the modeled transport, so
-//! a link that recovered is seen again.
+//! fast link and come back when the link slows. While no remote solve is chosen and the link
+//! estimate is above the modeled transport, one period every `remote_probe_s` is priced at the
+//! modeled transport (a probe), so a link that recovered is seen again.
 //!
 //! **Calibration.** When the model carries one (`meta.calibration`, fitted by `atoc
 //! calibrate`) and `calibrated` is set, each candidate's predicted input term enters as
@@ -152,18 +152,25 @@ impl AllocatorPolicy {
     }
 
     /// The transport the remote candidates are priced with: the fastest live node's estimate,
-    /// or (a probe, module docs) the modeled prior when that keeps every remote solve out of
-    /// budget and no remote solve was chosen for `remote_probe_s`.
+    /// or (a probe, module docs) the modeled prior when the estimate is above it and no remote
+    /// solve was chosen for `remote_probe_s`.
+    ///
+    /// The estimate only moves when a request goes out, so a probe must not wait for the
+    /// estimate alone to pass the budget: after a slow spell the probes' fast replies bring it
+    /// down by a factor (1 − α) each, and once it sits just under `T_ext`, link plus the
+    /// node's solve is still over budget (or too dear to be chosen) and no request would ever
+    /// refresh it.
     fn link_s(&self, ctx: &PolicyContext<'_>) -> Option<f64> {
         if ctx.live_nodes == 0 {
             return None;
         }
         let link = ctx.delays.best_link_s()?;
+        let prior = ctx.delays.link_prior_s();
         let due = self
             .last_remote_ns
             .is_none_or(|t| ctx.stamp_ns.saturating_sub(t) >= self.probe_ns);
-        if due && link >= self.weights.t_ext_s {
-            return Some(ctx.delays.link_prior_s());
+        if due && link > prior {
+            return Some(prior);
         }
         Some(link)
     }

@@ -316,12 +316,12 @@ fn the_oracle_solves_every_candidate_from_the_held_plan() {
         // A plan made one period earlier that turns hard one way (shorter than N = 20, so
         // the re-timed warm start also repeats its last element).
         let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-        let held = atoc_agent::core::Sequence {
-            inputs: (0..12)
+        let held = atoc_agent::core::Sequence::new(
+            (0..12)
                 .flat_map(|j| [sign * (8.0 - j as f64), -sign * 6.0])
                 .collect(),
-            origin_ns: 0,
-        };
+            0,
+        );
         let stamp_ns = ts_ns;
         let mut policy = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
         let delays = DelayEstimator::new(&cfg);
@@ -407,10 +407,21 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
         PlacementMode::Onboard,
         "one probe, not a return"
     );
+    // The probes' fast replies bring the estimate down to 1.4 ms: under the 1.5 ms budget by
+    // itself, over it with the node's solve added. Nothing remote fits, and the estimate
+    // moves only when a request goes out, so the probe still comes a second later.
+    for _ in 0..30 {
+        delays.record_link(&node, 1.4e-3);
+    }
+    assert!(delays.best_link_s().unwrap() < cfg.policy.allocator.weights.t_ext_s);
+    let stale = at(&mut policy, &delays, 1.3);
+    assert_eq!(stale.placement, PlacementMode::Onboard);
+    let probe = at(&mut policy, &delays, 2.2);
+    assert_eq!(probe.placement, PlacementMode::RemoteWithFallback);
     let r = policy.allocator_report().unwrap();
     let twenty = Horizon::new(20).unwrap();
-    assert_eq!(r.remote_choices.get(&twenty), Some(&2));
-    assert_eq!(r.remote_by_second, vec![[2, 1], [2, 1]]);
+    assert_eq!(r.remote_choices.get(&twenty), Some(&3));
+    assert_eq!(r.remote_by_second, vec![[2, 1], [3, 1], [1, 1]]);
 }
 
 /// The model's calibration enters the choice as `s · input term + b_i`, `calibrated = false`

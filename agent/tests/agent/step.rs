@@ -430,10 +430,7 @@ fn the_held_sequence_is_applied_when_the_fresh_solution_is_late() {
 
 #[test]
 fn a_sequence_runs_out_into_a_stop() {
-    let seq = Sequence {
-        inputs: vec![1.0, 2.0, 3.0, 4.0],
-        origin_ns: TS_NS,
-    };
+    let seq = Sequence::new(vec![1.0, 2.0, 3.0, 4.0], TS_NS);
     assert_eq!(seq.element(TS_NS, TS_NS), Some([1.0, 2.0]));
     assert_eq!(seq.element(2 * TS_NS, TS_NS), Some([3.0, 4.0]));
     assert_eq!(seq.element(3 * TS_NS, TS_NS), None);
@@ -443,6 +440,53 @@ fn a_sequence_runs_out_into_a_stop() {
         Some(vec![3.0, 4.0, 3.0, 4.0, 3.0, 4.0])
     );
     assert_eq!(seq.warm_start(TS_NS, TS_NS, n(1)), Some(vec![1.0, 2.0]));
+}
+
+#[test]
+fn a_short_plan_continues_into_the_longer_one_it_replaced() {
+    let long = Sequence::new((0..100).flat_map(|i| [i as f64, -(i as f64)]).collect(), 0);
+    let short = Sequence::succeeding(
+        Some(long.clone()),
+        vec![50.0, 51.0, 52.0, 53.0, 54.0, 55.0],
+        TS_NS,
+        TS_NS,
+    );
+    assert_eq!(short.tail().map(|t| t.origin_ns), Some(0));
+    // Own stages first; past them the long plan's element for the same period (index k + 1).
+    let w = short.warm_start(TS_NS, TS_NS, n(5)).unwrap();
+    assert_eq!(
+        w,
+        vec![50.0, 51.0, 52.0, 53.0, 54.0, 55.0, 4.0, -4.0, 5.0, -5.0]
+    );
+    // One period later: the own stages shift by one and so does the tail.
+    let w = short.warm_start(2 * TS_NS, TS_NS, n(4)).unwrap();
+    assert_eq!(w, vec![52.0, 53.0, 54.0, 55.0, 4.0, -4.0, 5.0, -5.0]);
+    // Past the tail's end its last element repeats.
+    let w = short.warm_start(98 * TS_NS, TS_NS, n(3)).unwrap();
+    assert_eq!(w, vec![98.0, -98.0, 99.0, -99.0, 99.0, -99.0]);
+    // Holding (not warm starting) uses the short plan alone.
+    assert_eq!(short.element(4 * TS_NS, TS_NS), None);
+    // A newer short plan that ends where `short` ends keeps the long one, not `short`, and
+    // the tail never chains.
+    let shorter = Sequence::succeeding(
+        Some(short.clone()),
+        vec![7.0, 8.0, 9.0, 10.0],
+        2 * TS_NS,
+        TS_NS,
+    );
+    assert_eq!(shorter.tail().map(|t| t.origin_ns), Some(0));
+    assert!(shorter.tail().unwrap().tail().is_none());
+    let mid = Sequence::succeeding(Some(long.clone()), vec![1.0; 20], TS_NS, TS_NS);
+    let after_mid = Sequence::succeeding(Some(mid), vec![2.0; 6], 2 * TS_NS, TS_NS);
+    assert_eq!(after_mid.tail().map(|t| t.origin_ns), Some(TS_NS));
+    // A plan reaching past everything before it has no tail.
+    let longer = Sequence::succeeding(Some(short), vec![0.0; 200], 2 * TS_NS, TS_NS);
+    assert!(longer.tail().is_none());
+    assert!(
+        Sequence::succeeding(None, vec![0.0; 2], 0, TS_NS)
+            .tail()
+            .is_none()
+    );
 }
 
 /// An 11-state robot (the 9 states of 5.1.2 plus both wheel angles) under piecewise
