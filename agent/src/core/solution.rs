@@ -38,15 +38,13 @@ impl Sequence {
     ) -> Self {
         let mut next = Self::new(inputs, origin_ns);
         let end = next.end_ns(ts_ns);
-        let mut cand = prev;
-        while let Some(mut c) = cand {
-            let older = c.tail.take();
-            if c.end_ns(ts_ns) > end {
-                next.tail = Some(Box::new(c));
-                break;
-            }
-            cand = older.map(|b| *b);
-        }
+        let mut prev = prev;
+        // Tails do not chain: `prev` and its own tail are the only candidates.
+        let older = prev.as_mut().and_then(|p| p.tail.take());
+        next.tail = [prev.map(Box::new), older]
+            .into_iter()
+            .flatten()
+            .find(|c| c.end_ns(ts_ns) > end);
         next
     }
 

@@ -37,13 +37,9 @@ pub fn profile_of(cfg: &AgentConfig) -> Option<CpuProfile> {
 /// agent's CPU profile for [`BUILTIN_MODEL`], else the file.
 pub fn model_bytes(cfg: &AgentConfig) -> Result<Cow<'static, [u8]>, ConfigError> {
     let path = &cfg.policy.allocator.model;
-    let invalid = |reason: String| ConfigError::Invalid {
-        field: "policy.allocator.model",
-        reason,
-    };
     if path == BUILTIN_MODEL {
         let p = profile_of(cfg).ok_or_else(|| {
-            invalid(format!(
+            invalid_model(format!(
                 "no built-in model for cpu_factor {} (built in: pi4 = {}, slow-sbc = {}); \
                  train one with `atoc train` and name its file",
                 cfg.cpu_factor,
@@ -54,7 +50,7 @@ pub fn model_bytes(cfg: &AgentConfig) -> Result<Cow<'static, [u8]>, ConfigError>
         let bytes = builtin_model_bytes(p);
         // The placeholder `{}` until a trained model is committed.
         if bytes.len() < 16 {
-            return Err(invalid(format!(
+            return Err(invalid_model(format!(
                 "no built-in model for {} in this build: train one (models/README.md) or name \
                  a model file",
                 p.name()
@@ -64,14 +60,20 @@ pub fn model_bytes(cfg: &AgentConfig) -> Result<Cow<'static, [u8]>, ConfigError>
     }
     std::fs::read(path)
         .map(Cow::Owned)
-        .map_err(|e| invalid(format!("reading {path}: {e} (make one with `atoc train`)")))
+        .map_err(|e| invalid_model(format!("reading {path}: {e} (make one with `atoc train`)")))
 }
 
 /// The model `policy.allocator.model` names, read and checked ([`AllocatorModel::from_bytes`]).
 pub fn load_model(cfg: &AgentConfig) -> Result<AllocatorModel, ConfigError> {
     let bytes = model_bytes(cfg)?;
-    AllocatorModel::from_bytes(&bytes).map_err(|e| ConfigError::Invalid {
+    AllocatorModel::from_bytes(&bytes)
+        .map_err(|e| invalid_model(format!("{}: {e}", cfg.policy.allocator.model)))
+}
+
+/// The error for a model that `policy.allocator.model` names but that cannot be used.
+pub(super) fn invalid_model(reason: String) -> ConfigError {
+    ConfigError::Invalid {
         field: "policy.allocator.model",
-        reason: format!("{}: {e}", cfg.policy.allocator.model),
-    })
+        reason,
+    }
 }

@@ -34,6 +34,7 @@ use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
 use atoc_protocol::{Horizon, HorizonPrediction};
 
 use super::audit::Oracle;
+use super::builtin::invalid_model;
 use super::choice::{Choice, Policy, PolicyContext};
 use super::report::AllocatorReport;
 use crate::config::{AgentConfig, AllocatorApply, AllocatorConfig, PlacementMode};
@@ -60,13 +61,6 @@ pub struct AllocatorPolicy {
     /// Simulated time of the last remote choice, and the probe period while none fits.
     last_remote_ns: Option<u64>,
     probe_ns: u64,
-}
-
-fn invalid_model(reason: String) -> ConfigError {
-    ConfigError::Invalid {
-        field: "policy.allocator.model",
-        reason,
-    }
 }
 
 impl AllocatorPolicy {
