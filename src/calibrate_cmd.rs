@@ -13,7 +13,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use atoc_agent::{AllocatorApply, PolicyKind};
-use atoc_allocator::calibration::{CalibrationSet, fit};
+use atoc_allocator::calibration::{CalibrationSet, TIME_FLOOR_QUANTILE, fit};
 use atoc_protocol::WireFormat;
 use clap::Args;
 
@@ -101,6 +101,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         per_scenario.push((s.clone(), audit.regret_fraction, audit.calibration.clone()));
     }
     let (mut cal, regret) = fit(&pooled)?;
+    cal.time_floor_s = pooled.time_floors(TIME_FLOOR_QUANTILE);
     let identity = vec![0.0; k];
     println!(
         "atoc calibrate: {} periods of {} scenarios (seed {}), horizons {:?}",
@@ -110,8 +111,11 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         model.meta.horizons
     );
     println!(
-        "  fitted: scale {} , offsets {:?}",
-        cal.input_scale, cal.input_offset
+        "  fitted: scale {} , offsets {:?}, time floors {:?} ms ({} % quantile)",
+        cal.input_scale,
+        cal.input_offset,
+        cal.time_floor_s.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
+        TIME_FLOOR_QUANTILE * 100.0
     );
     println!(
         "  {:<18} {:>8} {:>12} {:>12} {:>12}",

@@ -18,6 +18,14 @@
 //! ([`fit`]). The identity is on the grid and wins ties, so a fit never scores worse on its
 //! own data than the uncalibrated rule.
 //!
+//! **Time floors.** A GP mean can dip far below any time the horizon ever took (the `slow-sbc`
+//! time GP predicts N = 100 at ≈ 0 s in a few periods per run, where every audited solve took
+//! 14 ms or more): the candidate then looks as if it fits onboard when it does not. The
+//! calibration also stores, per horizon, the [`TIME_FLOOR_QUANTILE`] quantile of the actual
+//! solve times on the audited periods ([`CalibrationSet::time_floors`]), and a calibrated
+//! allocator raises each predicted time to its horizon's floor. The replay of [`fit`] uses the
+//! predictions as recorded (before any floor): the floor binds in about 1 % of the periods.
+//!
 //! The fit replays the choice on recorded periods: it does not see how another choice would
 //! have moved the robot. The closed-loop figures come from running with the calibration
 //! (`atoc evaluate`), on seeds other than the one it was fitted on.
@@ -37,7 +45,14 @@ pub struct InputCalibration {
     pub input_offset: Vec<f64>,
     /// What it was fitted on (command, seeds, scenarios, periods) and its offline regret.
     pub fitted_on: String,
+    /// Per model horizon, ascending: the least predicted solve time the allocator uses
+    /// (module docs) \[s\]; empty: no floor (files from before 2026-12-22).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub time_floor_s: Vec<f64>,
 }
+
+/// The quantile of the audited solve times a horizon's floor is set at (module docs).
+pub const TIME_FLOOR_QUANTILE: f64 = 0.01;
 
 impl InputCalibration {
     /// The identity: eq. 7.2.1 as written, for `k` horizons.
@@ -46,6 +61,7 @@ impl InputCalibration {
             input_scale: 1.0,
             input_offset: vec![0.0; k],
             fitted_on: String::new(),
+            time_floor_s: Vec::new(),
         }
     }
 
@@ -66,13 +82,30 @@ impl InputCalibration {
                 ),
             ));
         }
+        if !(self.time_floor_s.is_empty()
+            || (self.time_floor_s.len() == k
+                && self.time_floor_s.iter().all(|t| t.is_finite() && *t >= 0.0)))
+        {
+            return Err(AllocatorError::invalid(
+                "calibration.time_floor_s",
+                format!(
+                    "{:?} (need none, or {k} finite values ≥ 0, one per model horizon)",
+                    self.time_floor_s
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// `time_s` raised to horizon `i`'s floor (unchanged without floors).
+    pub fn floor_time(&self, i: usize, time_s: f64) -> f64 {
+        self.time_floor_s.get(i).map_or(time_s, |&f| time_s.max(f))
     }
 }
 
 /// Audited periods of one or more runs, for [`fit`]: per period and candidate (horizons
 /// ascending), the predicted input term before calibration, the rest of the predicted cost,
-/// whether the candidate was eligible, and its actual cost.
+/// whether the candidate was eligible, its actual cost and its actual solve time.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct CalibrationSet {
     k: usize,
@@ -80,6 +113,7 @@ pub struct CalibrationSet {
     rest: Vec<f64>,
     eligible: Vec<bool>,
     actual: Vec<f64>,
+    time_s: Vec<f64>,
 }
 
 impl CalibrationSet {
@@ -112,9 +146,17 @@ impl CalibrationSet {
         rest: &[f64],
         eligible: &[bool],
         actual: &[f64],
+        time_s: &[f64],
     ) -> Result<(), AllocatorError> {
         let k = self.k;
-        if k == 0 || [input.len(), rest.len(), eligible.len(), actual.len()] != [k; 4] {
+        let lens = [
+            input.len(),
+            rest.len(),
+            eligible.len(),
+            actual.len(),
+            time_s.len(),
+        ];
+        if k == 0 || lens != [k; 5] {
             return Err(AllocatorError::invalid(
                 "calibration period",
                 format!("need {k} values per candidate list"),
@@ -125,6 +167,7 @@ impl CalibrationSet {
             .chain(rest)
             .chain(actual)
             .all(|v| v.is_finite())
+            || !time_s.iter().all(|t| t.is_finite() && *t >= 0.0)
         {
             return Err(AllocatorError::invalid(
                 "calibration period",
@@ -135,7 +178,27 @@ impl CalibrationSet {
         self.rest.extend_from_slice(rest);
         self.eligible.extend_from_slice(eligible);
         self.actual.extend_from_slice(actual);
+        self.time_s.extend_from_slice(time_s);
         Ok(())
+    }
+
+    /// Per candidate horizon: the `q` quantile (nearest rank, `q` in \[0, 1\]) of its actual
+    /// solve times over the periods; empty when there are none.
+    pub fn time_floors(&self, q: f64) -> Vec<f64> {
+        let n = self.len();
+        if n == 0 {
+            return Vec::new();
+        }
+        let rank = ((q.clamp(0.0, 1.0) * (n - 1) as f64).round() as usize).min(n - 1);
+        let mut col = Vec::with_capacity(n);
+        (0..self.k)
+            .map(|i| {
+                col.clear();
+                col.extend(self.time_s.iter().skip(i).step_by(self.k).copied());
+                col.select_nth_unstable_by(rank, f64::total_cmp);
+                col[rank]
+            })
+            .collect()
     }
 
     /// Appends `other`'s periods (same candidate count).
@@ -150,6 +213,7 @@ impl CalibrationSet {
         self.rest.extend_from_slice(&other.rest);
         self.eligible.extend_from_slice(&other.eligible);
         self.actual.extend_from_slice(&other.actual);
+        self.time_s.extend_from_slice(&other.time_s);
         Ok(())
     }
 
@@ -230,6 +294,7 @@ pub fn fit(set: &CalibrationSet) -> Result<(InputCalibration, f64), AllocatorErr
                         input_scale: s,
                         input_offset: b.clone(),
                         fitted_on: String::new(),
+                        time_floor_s: Vec::new(),
                     },
                     g,
                 );

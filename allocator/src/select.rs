@@ -180,12 +180,15 @@ impl Pricing {
     }
 }
 
+/// `c_T (T/τ)²`, the time term of eq. 7.2.1.
+fn time_term(time_s: f64, w: &SelectionWeights) -> f64 {
+    let t = time_s / w.time_scale_s;
+    w.c_t * t * t
+}
+
 /// The pricing of `c` (module docs): where it runs and what that costs besides the input term.
 pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pricing {
-    let time = |s: f64| {
-        let t = s / w.time_scale_s;
-        w.c_t * t * t
-    };
+    let time = |s: f64| time_term(s, w);
     let onboard = time(c.time_s);
     match c.remote_time_s {
         None => {
@@ -211,6 +214,27 @@ pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pri
                 external,
                 fits_nowhere,
             }
+        }
+    }
+}
+
+/// The rest of the cost of `c` (as [`Pricing::rest`]) where it was placed, whether or not it
+/// fits there: on a node `c_T (R_i/τ)² + c_ext`, onboard `c_T (T_i/τ)²` plus `c_ext` when
+/// `T_i ≥ T_ext` (7.2.1's `J_ext`). The audit prices the allocator's own choice so, by what
+/// the run did: a remote solve whose actual time lands just over the budget was still a remote
+/// solve, not the onboard one [`price`] assumes for a candidate that fits nowhere.
+pub fn price_as_placed(c: &Candidate, w: &SelectionWeights, placed_remote: bool) -> f64 {
+    let time = |s: f64| time_term(s, w);
+    match c.remote_time_s {
+        Some(r) if placed_remote && r.is_finite() && r >= 0.0 => time(r) + w.c_ext,
+        // Onboard, or the thesis's rule (no remote time: external iff T_i ≥ T_ext).
+        _ => {
+            time(c.time_s)
+                + if w.is_external(c.time_s) {
+                    w.c_ext
+                } else {
+                    0.0
+                }
         }
     }
 }

@@ -144,6 +144,12 @@ mod tests {
                 profile.name(),
                 cal.fitted_on
             );
+            assert_eq!(
+                cal.time_floor_s.len(),
+                model.meta.horizons.len(),
+                "{}: time floors from the calibration's audited runs",
+                profile.name()
+            );
             assert!(
                 model.meta.problem_fingerprint() == agent.nmpc.problem_fingerprint(&agent.ddr),
                 "{}: the model's problem is the run's",

@@ -151,6 +151,10 @@ fn train_then_chase_with_the_model() {
     assert_eq!(cal["input_offset"].as_array().unwrap().len(), 2, "{cal}");
     assert_eq!(cal["input_offset"][1], 0.0, "N_max's offset is 0");
     assert!(cal["input_scale"].as_f64().unwrap() >= 0.0);
+    // One time floor per horizon, from the audited solve times (each took some time).
+    let floors = cal["time_floor_s"].as_array().unwrap();
+    assert_eq!(floors.len(), 2, "{cal}");
+    assert!(floors.iter().all(|f| f.as_f64().unwrap() > 0.0), "{cal}");
     assert!(
         cal["fitted_on"].as_str().unwrap().contains("--seed 101"),
         "{cal}"

@@ -12,7 +12,7 @@
 //! are not timed into the run: they are extra work done for the report only.
 
 use atoc_allocator::calibration::CalibrationSet;
-use atoc_allocator::select::{Candidate, SelectionWeights, price, select_into};
+use atoc_allocator::select::{Candidate, SelectionWeights, price, price_as_placed, select_into};
 use atoc_bus::MonotonicClock;
 use atoc_control::DdrModel;
 use atoc_nmpc::{Clock, NmpcSolver, WarmStart};
@@ -54,6 +54,7 @@ pub(super) struct Oracle {
     calib_input: Vec<f64>,
     calib_rest: Vec<f64>,
     calib_eligible: Vec<bool>,
+    calib_time: Vec<f64>,
     report: AuditReport,
 }
 
@@ -81,6 +82,7 @@ impl Oracle {
             calib_input: vec![0.0; horizons],
             calib_rest: vec![0.0; horizons],
             calib_eligible: vec![false; horizons],
+            calib_time: vec![0.0; horizons],
             report: AuditReport {
                 applied_oracle: apply,
                 calibration: CalibrationSet::new(horizons),
@@ -137,13 +139,20 @@ impl Oracle {
         true
     }
 
-    /// Scores `chosen` (an index into the candidates `horizons`) against the oracle; returns
-    /// the oracle's index.
+    /// Scores `chosen` (an index into the candidates `horizons`, sent to a node when
+    /// `chosen_remote`) against the oracle; returns the oracle's index.
+    ///
+    /// The oracle's candidates are priced at their cheaper place that fits (eq. 7.2.1 on the
+    /// actual values). The allocator's choice is priced where it was placed
+    /// ([`price_as_placed`]): a remote solve whose actual time lands just over `T_ext` is still
+    /// the remote solve the run made, not the onboard solve of many times its length that
+    /// `price` assumes for a candidate that fits nowhere.
     pub(super) fn score(
         &mut self,
         horizons: &[Horizon],
         predicted: &[Candidate],
         chosen: usize,
+        chosen_remote: bool,
         weights: &SelectionWeights,
         remote_available: bool,
     ) -> Option<usize> {
@@ -155,10 +164,14 @@ impl Oracle {
             &mut self.external,
         )
         .ok()?;
+        let u_ref = self.actual.iter().max_by_key(|a| a.horizon)?.u_radps;
+        let ours = &self.actual[chosen];
+        let cost_chosen =
+            ours.input_term(u_ref, weights) + price_as_placed(ours, weights, chosen_remote);
         tracing::trace!(
             chosen = horizons[chosen].get(),
             oracle = horizons[best].get(),
-            cost_chosen = self.costs[chosen],
+            cost_chosen,
             cost_oracle = self.costs[best],
             costs = ?self.costs,
             actual = ?self.actual.iter().map(|a| (a.u_radps, a.time_s)).collect::<Vec<_>>(),
@@ -169,7 +182,7 @@ impl Oracle {
         r.steps += 1;
         *r.oracle_choices.entry(horizons[best]).or_default() += 1;
         r.agreements += u64::from(best == chosen);
-        r.cost_allocator += self.costs[chosen];
+        r.cost_allocator += cost_chosen;
         r.cost_oracle += self.costs[best];
         for (sum, c) in self.cost_constant.iter_mut().zip(&self.costs) {
             *sum += c;
@@ -210,12 +223,14 @@ impl Oracle {
             self.calib_input[i] = c.input_term(u_ref, weights);
             self.calib_rest[i] = p.rest;
             self.calib_eligible[i] = p.eligible(remote_available);
+            self.calib_time[i] = self.actual[i].time_s;
         }
         if let Err(e) = set.push(
             &self.calib_input,
             &self.calib_rest,
             &self.calib_eligible,
             &self.costs,
+            &self.calib_time,
         ) {
             tracing::debug!(error = %e, "audited period not kept for calibration");
         }
@@ -255,5 +270,62 @@ impl Oracle {
             })
             .collect();
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn horizons() -> Vec<Horizon> {
+        [30, 100].map(|h| Horizon::new(h).unwrap()).to_vec()
+    }
+
+    /// The allocator's choice is scored where it ran; the oracle's at its cheaper fitting
+    /// place. N = 100 went to the node, whose actual reply (21 ms) lands just over T_ext = 20 ms:
+    /// it fits nowhere, but the run made a 21 ms remote solve, not a 1.2 s onboard one.
+    #[test]
+    fn a_remote_choice_over_the_budget_is_scored_as_the_remote_solve_it_was() {
+        let cfg = AgentConfig::default();
+        let w = SelectionWeights {
+            c_ext: 5.0,
+            time_scale_s: 0.03,
+            ..SelectionWeights::default()
+        };
+        let t = |x: f64| 50.0 * (x / 0.03) * (x / 0.03);
+        let score = |chosen: usize, chosen_remote: bool| {
+            let mut o = Oracle::new(&cfg, 2, false).unwrap();
+            o.actual = vec![
+                Candidate {
+                    remote_time_s: Some(0.0011),
+                    ..Candidate::onboard(30, [2.0, 1.0], 0.006)
+                },
+                Candidate {
+                    remote_time_s: Some(0.021),
+                    ..Candidate::onboard(100, [3.0, 1.0], 1.2)
+                },
+            ];
+            let best = o.score(
+                &horizons(),
+                &o.actual.clone(),
+                chosen,
+                chosen_remote,
+                &w,
+                true,
+            );
+            (best, o.report.cost_allocator, o.report.cost_oracle)
+        };
+        // The oracle: N = 30 onboard, 10·(1 + 0) + t(6 ms).
+        let oracle = 10.0 + t(0.006);
+        let (best, ours, o) = score(1, true);
+        assert_eq!(best, Some(0));
+        assert!((o - oracle).abs() <= 1e-12 * oracle);
+        assert!((ours - (t(0.021) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
+        // Had it run onboard, it would be the 1.2 s solve and J_ext.
+        let (_, ours, _) = score(1, false);
+        assert!((ours - (t(1.2) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
+        // Choosing the oracle's candidate where the oracle puts it scores zero regret.
+        let (_, ours, o) = score(0, false);
+        assert_eq!(ours, o);
     }
 }

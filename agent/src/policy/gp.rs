@@ -19,7 +19,9 @@
 //! **Calibration.** When the model carries one (`meta.calibration`, fitted by `atoc
 //! calibrate`) and `calibrated` is set, each candidate's predicted input term enters as
 //! `s · term + b_i` ([`atoc_allocator::calibration`]): the predictions are weighed by what
-//! they proved worth on audited runs.
+//! they proved worth on audited runs. Each predicted time is raised to its horizon's floor
+//! (the 1 % quantile of the audited solve times), so that a GP mean far below any time the
+//! horizon took does not make a long solve look as if it fits onboard.
 //!
 //! With `audit = true` an oracle also solves every candidate each period and scores the
 //! choice; with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
@@ -196,9 +198,10 @@ impl Policy for AllocatorPolicy {
             return self.fallback();
         }
         if let Some(cal) = &self.calibration {
-            for (c, &b) in self.predicted.iter_mut().zip(&cal.input_offset) {
+            for (i, (c, &b)) in self.predicted.iter_mut().zip(&cal.input_offset).enumerate() {
                 c.input_scale = cal.input_scale;
                 c.input_offset = b;
+                c.time_s = cal.floor_time(i, c.time_s);
             }
         }
         let remote = ctx.live_nodes > 0;
@@ -231,8 +234,14 @@ impl Policy for AllocatorPolicy {
         let mut external = self.external[pick];
         if let Some(o) = self.oracle.as_mut()
             && o.solve_all(ctx, &self.horizons, link_s, self.cpu_factor)
-            && let Some(best) =
-                o.score(&self.horizons, &self.predicted, pick, &self.weights, remote)
+            && let Some(best) = o.score(
+                &self.horizons,
+                &self.predicted,
+                pick,
+                external && remote,
+                &self.weights,
+                remote,
+            )
             && self.apply_oracle
         {
             pick = best;

@@ -36,7 +36,8 @@ pub struct AuditReport {
     pub oracle_choices: BTreeMap<Horizon, u64>,
     /// Steps where the allocator chose the oracle's horizon.
     pub agreements: u64,
-    /// Σ_k J_k of the allocator's choices, with actual (u, T).
+    /// Σ_k J_k of the allocator's choices, with actual (u, T), each priced where it was
+    /// placed (`atoc_allocator::select::price_as_placed`).
     pub cost_allocator: f64,
     /// Σ_k J_k of the oracle's choices.
     pub cost_oracle: f64,

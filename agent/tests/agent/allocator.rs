@@ -442,6 +442,7 @@ fn the_calibration_weighs_the_predicted_input_term() {
         input_scale: 0.3,
         input_offset: vec![4.0, -2.0, 0.0],
         fitted_on: "test".into(),
+        time_floor_s: Vec::new(),
     };
     m.meta.calibration = Some(cal.clone());
     let mut calibrated = AllocatorPolicy::new(m.clone(), &cfg).unwrap();
@@ -481,6 +482,31 @@ fn the_calibration_weighs_the_predicted_input_term() {
         "replay {replayed} vs audit {}",
         audit.regret_fraction
     );
+    // Time floors raise each predicted time to its horizon's floor, never lower it: a 1 s
+    // floor on N = 20 makes it external, so with no live node it is never chosen.
+    let policy_with = |floors: Vec<f64>| {
+        let mut mm = m.clone();
+        mm.meta.calibration = Some(InputCalibration {
+            time_floor_s: floors,
+            ..InputCalibration::identity(3)
+        });
+        AllocatorPolicy::new(mm, &cfg).unwrap()
+    };
+    let mut plain = policy_with(Vec::new());
+    let mut fp = policy_with(vec![0.0, 0.0, 1.0]);
+    let mut twenty = 0;
+    for (x, t) in situations(60) {
+        let p = decide(&mut plain, &cfg, &x, &t, 0);
+        let c = decide(&mut fp, &cfg, &x, &t, 0);
+        twenty += usize::from(p.horizon.get() == 20);
+        assert_ne!(c.horizon.get(), 20);
+        assert_eq!(c.predictions[2].time_s, 1.0);
+        assert!(p.predictions[2].time_s < 1.0);
+        for i in 0..2 {
+            assert_eq!(c.predictions[i].time_s, p.predictions[i].time_s);
+        }
+    }
+    assert!(twenty > 0, "N = 20 was never chosen without the floor");
     // An invalid calibration is refused when the model is made.
     let mut bad = m.meta.clone();
     bad.calibration = Some(InputCalibration {

@@ -1,7 +1,7 @@
 //! The input-term calibration: its regret replays the choice, and the fit finds what the
 //! data supports.
 
-use atoc_allocator::calibration::{CalibrationSet, fit};
+use atoc_allocator::calibration::{CalibrationSet, InputCalibration, fit};
 use atoc_allocator::select::{Candidate, SelectionWeights, price, select};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,7 +38,8 @@ fn periods(n: usize, noise: f64, seed: u64) -> CalibrationSet {
             })
             .collect();
         let actual: Vec<f64> = actual_input.iter().zip(rest).map(|(a, r)| a + r).collect();
-        set.push(&pred, &rest, &[true; 3], &actual).unwrap();
+        set.push(&pred, &rest, &[true; 3], &actual, &[0.001, 0.005, 0.03])
+            .unwrap();
     }
     set
 }
@@ -124,7 +125,8 @@ fn the_replay_chooses_as_select_does() {
             .map(|i| if i == sel.index { 1.0 } else { 2.0 })
             .collect();
         let mut set = CalibrationSet::new(3);
-        set.push(&input, &rest, &eligible, &actual).unwrap();
+        set.push(&input, &rest, &eligible, &actual, &[0.0; 3])
+            .unwrap();
         assert_eq!(set.regret(s, &[b0, b1, 0.0]), 0.0, "{cands:?}");
     }
 }
@@ -133,18 +135,91 @@ fn the_replay_chooses_as_select_does() {
 fn bad_periods_are_refused() {
     let mut set = CalibrationSet::new(3);
     assert!(
-        set.push(&[0.0; 2], &[0.0; 3], &[true; 3], &[1.0; 3])
+        set.push(&[0.0; 2], &[0.0; 3], &[true; 3], &[1.0; 3], &[0.0; 3])
             .is_err()
     );
     assert!(
-        set.push(&[f64::NAN, 0.0, 0.0], &[0.0; 3], &[true; 3], &[1.0; 3])
+        set.push(
+            &[f64::NAN, 0.0, 0.0],
+            &[0.0; 3],
+            &[true; 3],
+            &[1.0; 3],
+            &[0.0; 3]
+        )
+        .is_err()
+    );
+    // A negative or non-finite solve time, or one too few.
+    for t in [[-1e-3, 0.0, 0.0], [0.0, f64::NAN, 0.0]] {
+        assert!(
+            set.push(&[0.0; 3], &[0.0; 3], &[true; 3], &[1.0; 3], &t)
+                .is_err()
+        );
+    }
+    assert!(
+        set.push(&[0.0; 3], &[0.0; 3], &[true; 3], &[1.0; 3], &[0.0; 2])
             .is_err()
     );
     assert!(set.is_empty());
     assert!(fit(&set).is_err());
     let mut other = CalibrationSet::new(2);
     other
-        .push(&[0.0; 2], &[0.0; 2], &[true; 2], &[1.0; 2])
+        .push(&[0.0; 2], &[0.0; 2], &[true; 2], &[1.0; 2], &[0.0; 2])
         .unwrap();
     assert!(set.extend(&other).is_err());
+}
+
+/// The floors are each horizon's nearest-rank quantile of the recorded times, whatever the
+/// order of the periods; a calibrated time is raised to its floor and never lowered.
+#[test]
+fn time_floors_are_quantiles_of_the_recorded_times() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    // Horizon i takes (i + 1) · t ms, t a shuffled 1..=101.
+    let mut t: Vec<u32> = (1..=101).collect();
+    for i in (1..t.len()).rev() {
+        t.swap(i, rng.random_range(0..=i));
+    }
+    let mut set = CalibrationSet::new(3);
+    assert!(set.time_floors(0.01).is_empty());
+    for &ti in &t {
+        let ms = f64::from(ti) * 1e-3;
+        set.push(
+            &[0.0; 3],
+            &[0.0; 3],
+            &[true; 3],
+            &[1.0; 3],
+            &[ms, 2.0 * ms, 3.0 * ms],
+        )
+        .unwrap();
+    }
+    // Rank round(q · 100): the (q·100 + 1)-th smallest of 1..=101.
+    for (q, k) in [(0.0, 1.0), (0.01, 2.0), (0.5, 51.0), (1.0, 101.0)] {
+        let f = set.time_floors(q);
+        assert_eq!(f.len(), 3);
+        for (i, fi) in f.iter().enumerate() {
+            let want = (i + 1) as f64 * k * 1e-3;
+            assert!(
+                (fi - want).abs() <= 1e-15,
+                "q {q}, horizon {i}: {fi} vs {want}"
+            );
+        }
+    }
+    let cal = InputCalibration {
+        time_floor_s: set.time_floors(0.01),
+        ..InputCalibration::identity(3)
+    };
+    cal.validate(3).unwrap();
+    assert_eq!(cal.floor_time(1, 0.0), 0.004);
+    assert_eq!(cal.floor_time(1, 0.01), 0.01);
+    assert_eq!(InputCalibration::identity(3).floor_time(1, 0.0), 0.0);
+    for bad in [
+        vec![0.001; 2],
+        vec![-0.001, 0.0, 0.0],
+        vec![f64::NAN, 0.0, 0.0],
+    ] {
+        let c = InputCalibration {
+            time_floor_s: bad,
+            ..InputCalibration::identity(3)
+        };
+        assert!(c.validate(3).is_err());
+    }
 }

@@ -359,20 +359,27 @@ fn new_checks_the_bank_against_the_meta() {
         bank(),
     );
     // A calibration for another number of horizons, or with a negative scale.
-    let calibrated = |scale: f64, offsets: Vec<f64>| ModelMeta {
+    let floored = |scale: f64, offsets: Vec<f64>, floors: Vec<f64>| ModelMeta {
         calibration: Some(InputCalibration {
             input_scale: scale,
             input_offset: offsets,
             fitted_on: String::new(),
+            time_floor_s: floors,
         }),
         ..meta.clone()
     };
+    let calibrated = |scale: f64, offsets: Vec<f64>| floored(scale, offsets, Vec::new());
     invalid(calibrated(1.0, vec![0.0, 0.0, 0.0]), bank());
     invalid(calibrated(-0.1, vec![0.0, 0.0]), bank());
     invalid(calibrated(0.5, vec![f64::NAN, 0.0]), bank());
-    let ok = AllocatorModel::new(calibrated(0.5, vec![-20.0, 0.0]), bank()).unwrap();
-    let back = AllocatorModel::from_bytes(&ok.to_bytes()).unwrap();
-    assert_eq!(back.meta.calibration, ok.meta.calibration);
+    // Time floors: one per horizon, finite and ≥ 0.
+    invalid(floored(0.5, vec![0.0, 0.0], vec![0.001]), bank());
+    invalid(floored(0.5, vec![0.0, 0.0], vec![0.001, -0.002]), bank());
+    for floors in [Vec::new(), vec![0.001, 0.02]] {
+        let ok = AllocatorModel::new(floored(0.5, vec![-20.0, 0.0], floors), bank()).unwrap();
+        let back = AllocatorModel::from_bytes(&ok.to_bytes()).unwrap();
+        assert_eq!(back.meta.calibration, ok.meta.calibration);
+    }
 }
 
 #[test]

@@ -3,7 +3,9 @@
 
 use approx::assert_relative_eq;
 use atoc_allocator::AllocatorError;
-use atoc_allocator::select::{Candidate, SelectionWeights, select, select_into};
+use atoc_allocator::select::{
+    Candidate, SelectionWeights, price, price_as_placed, select, select_into,
+};
 use proptest::prelude::*;
 
 fn cand(horizon: u16, u: [f64; 2], time_s: f64) -> Candidate {
@@ -327,6 +329,54 @@ fn remote_times_price_each_candidate_at_its_cheaper_place() {
 
     // No live node: same as the slow link.
     assert_eq!(select(&c, &w, false).unwrap().index, 1);
+}
+
+#[test]
+fn a_choice_is_priced_where_it_was_placed_even_over_the_budget() {
+    let w = slow_weights();
+    let t = |x: f64| 50.0 * (x / 0.03) * (x / 0.03);
+    // Remote 21 ms (just over T_ext), onboard 1.2 s: fits nowhere.
+    let over = both(100, [3.0, 1.0], 1.2, 0.021);
+    let p = price(&over, &w, true);
+    assert!(p.fits_nowhere);
+    assert_relative_eq!(p.rest, t(1.2) + 5.0, max_relative = 1e-12);
+    // Sent to the node, it is what the node's 21 ms cost, not the 1.2 s onboard solve.
+    assert_relative_eq!(
+        price_as_placed(&over, &w, true),
+        t(0.021) + 5.0,
+        max_relative = 1e-12
+    );
+    // Run onboard, it is the onboard solve with J_ext.
+    assert_relative_eq!(
+        price_as_placed(&over, &w, false),
+        t(1.2) + 5.0,
+        max_relative = 1e-12
+    );
+    // A candidate cheaper on the node but run onboard pays the onboard time.
+    let both_fit = both(30, [2.5, 0.5], 0.012, 0.002);
+    assert!(price(&both_fit, &w, true).external);
+    assert_relative_eq!(
+        price_as_placed(&both_fit, &w, false),
+        t(0.012),
+        max_relative = 1e-12
+    );
+}
+
+proptest! {
+    /// Where a candidate fits at the place `price` picks, pricing it as placed there agrees.
+    #[test]
+    fn pricing_as_placed_agrees_with_price_where_it_fits(
+        t in 0.0f64..0.04,
+        r in proptest::option::of(0.0f64..0.04),
+        remote in any::<bool>(),
+    ) {
+        let w = slow_weights();
+        let c = Candidate { remote_time_s: r, ..cand(60, [1.0, -1.0], t) };
+        let p = price(&c, &w, remote);
+        if !p.fits_nowhere {
+            prop_assert!((price_as_placed(&c, &w, p.external) - p.rest).abs() <= 1e-12 * (1.0 + p.rest));
+        }
+    }
 }
 
 #[test]
