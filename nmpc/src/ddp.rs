@@ -13,7 +13,7 @@ use crate::budget::Meter;
 use crate::config::{HessianMode, NmpcConfig};
 use crate::discrete::{Discretization, NodeVal, StageLin};
 use crate::problem::{Problem, StateQuad, Vec9, projected_gradient_inf};
-use crate::riccati::{Pattern, S9, StageQ, add_curvature};
+use crate::riccati::{Pattern, S9, StageQ, add_curvature_from, curvature};
 use crate::starts::{MULTI_STARTS, fill as fill_start};
 use crate::status::{ExitReason, SolveStatus, StartKind};
 
@@ -73,6 +73,11 @@ pub struct Workspace {
     /// the exact heading curvature, `k = 0..=N` (entry 0 unused).
     sq: Vec<StateQuad>,
     h_th_exact: Vec<f64>,
+    /// Per stage, the dynamics curvature of the current iterate ([`curvature`]), computed
+    /// by the first exact backward pass after each linearisation (`curv_fresh`) and reused
+    /// by the others: a QP's active-set rounds and a rejected step's retries share it.
+    curv: Vec<S9>,
+    curv_fresh: bool,
     /// Each multi-start start's iterate after its probe, start-major.
     probe_u: Vec<f64>,
     /// The last `run` stopped at its probe cap.
@@ -127,6 +132,8 @@ impl Workspace {
             pattern,
             sq: vec![StateQuad::default(); n + 1],
             h_th_exact: vec![0.0; n + 1],
+            curv: vec![[[0.0; 9]; 9]; n],
+            curv_fresh: false,
             probe_u: vec![0.0; MULTI_STARTS.len() * 2 * n],
             probe_capped: false,
             backward_passes: 0,
@@ -149,6 +156,7 @@ impl Workspace {
             self.sq[k] = gn;
             self.h_th_exact[k] = ex.h_th;
         }
+        self.curv_fresh = false;
         projected_gradient_inf(&self.u, &self.grad, self.prob.lo, self.prob.hi)
     }
 
@@ -331,9 +339,7 @@ impl Workspace {
             }
         }
         if exact {
-            let nn = p.n_nodes();
-            let lam = &self.lam[k + 1];
-            add_curvature(&p.disc, &self.vals[k * nn..(k + 1) * nn], lam[0], lam[1], q);
+            add_curvature_from(&self.curv[k], q);
         }
     }
 
@@ -395,6 +401,15 @@ impl Workspace {
         self.backward_passes += 1;
         let n = self.prob.horizon;
         let (lo, hi) = (self.prob.lo, self.prob.hi);
+        if exact && !self.curv_fresh {
+            let nn = self.prob.n_nodes();
+            for k in 0..n {
+                let lam = &self.lam[k + 1];
+                let vals = &self.vals[k * nn..(k + 1) * nn];
+                curvature(&self.prob.disc, vals, lam[0], lam[1], &mut self.curv[k]);
+            }
+            self.curv_fresh = true;
+        }
         let mut v: S9 = [[0.0; 9]; 9];
         let tq = self.stage_quad(n, exact);
         add_state_quad(&tq, &mut v);

@@ -149,12 +149,15 @@ impl Pattern {
     }
 }
 
-/// Adds the dynamics curvature `λ_x ∂²x⁺ + λ_y ∂²y⁺` (over `θ, w, u`) to a stage model.
+/// The dynamics curvature `H = λ_x ∂²x⁺ + λ_y ∂²y⁺` of one stage over its variables
+/// `(θ, w, u)` (0..7 are states 2..9, 7..9 the inputs), into `h` (symmetric, full).
 ///
 /// Per node `H_j = p_j b̃b̃ᵀ + q_j (ãb̃ᵀ + b̃ãᵀ) = w b̃ᵀ + b̃ wᵀ` with `w = p_j b̃/2 + q_j ã`,
-/// so `H = X + Xᵀ`, `X = Σ_j w_j b̃_jᵀ`: one rank-one update per node.
+/// so `H = X + Xᵀ`, `X = Σ_j w_j b̃_jᵀ`: one rank-one update per node. It depends on the
+/// trajectory and the costate only, so the solver computes it once per linearisation and
+/// adds it in every backward pass of that iterate ([`add_curvature_from`]).
 #[inline]
-pub fn add_curvature(disc: &Discretization, vals: &[NodeVal], lx: f64, ly: f64, q: &mut StageQ) {
+pub fn curvature(disc: &Discretization, vals: &[NodeVal], lx: f64, ly: f64, h: &mut S9) {
     // X by columns over the 9 variables (θ, w, u).
     let mut x = [[0.0; 9]; 9];
     for (node, val) in disc.nodes.iter().zip(vals) {
@@ -175,20 +178,37 @@ pub fn add_curvature(disc: &Discretization, vals: &[NodeVal], lx: f64, ly: f64, 
             }
         }
     }
-    // Variables 0..7 are states 2..9, 7..9 the inputs; H(r, c) = X[c][r] + X[r][c].
+    for c in 0..9 {
+        for r in 0..9 {
+            h[c][r] = x[c][r] + x[r][c];
+        }
+    }
+}
+
+/// Adds a stage's [`curvature`] `h` to its model.
+#[inline]
+pub fn add_curvature_from(h: &S9, q: &mut StageQ) {
     for c in 0..7 {
         for r in 0..7 {
-            q.qxx[2 + c][2 + r] += x[c][r] + x[r][c];
+            q.qxx[2 + c][2 + r] += h[c][r];
         }
         for i in 0..2 {
-            q.qux[i][2 + c] += x[c][7 + i] + x[7 + i][c];
+            q.qux[i][2 + c] += h[c][7 + i];
         }
     }
     for i in 0..2 {
         for j in 0..2 {
-            q.quu[i][j] += x[7 + j][7 + i] + x[7 + i][7 + j];
+            q.quu[i][j] += h[7 + j][7 + i];
         }
     }
+}
+
+/// [`curvature`] added to a stage model (the tests' reference composition).
+#[cfg(test)]
+fn add_curvature(disc: &Discretization, vals: &[NodeVal], lx: f64, ly: f64, q: &mut StageQ) {
+    let mut h = [[0.0; 9]; 9];
+    curvature(disc, vals, lx, ly, &mut h);
+    add_curvature_from(&h, q);
 }
 
 #[cfg(test)]
