@@ -186,28 +186,31 @@ fn time_term(time_s: f64, w: &SelectionWeights) -> f64 {
     w.c_t * t * t
 }
 
+/// The rest of an onboard solve of `time_s`: the time term, plus `J_ext = c_ext` when it
+/// reaches `T_ext` (the thesis's rule, and the price of running onboard what fits nowhere).
+fn onboard_rest(time_s: f64, w: &SelectionWeights) -> f64 {
+    time_term(time_s, w) + if w.is_external(time_s) { w.c_ext } else { 0.0 }
+}
+
 /// The pricing of `c` (module docs): where it runs and what that costs besides the input term.
 pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pricing {
     let time = |s: f64| time_term(s, w);
     let onboard = time(c.time_s);
     match c.remote_time_s {
-        None => {
-            let external = w.is_external(c.time_s);
-            Pricing {
-                rest: onboard + if external { w.c_ext } else { 0.0 },
-                external,
-                fits_nowhere: false,
-            }
-        }
+        None => Pricing {
+            rest: onboard_rest(c.time_s, w),
+            external: w.is_external(c.time_s),
+            fits_nowhere: false,
+        },
         Some(r) => {
             let on_fits = !w.is_external(c.time_s);
             let remote = (remote_available && r.is_finite() && r >= 0.0 && !w.is_external(r))
                 .then(|| time(r) + w.c_ext);
             let (rest, external, fits_nowhere) = match remote {
                 Some(rc) if !on_fits || rc < onboard => (rc, true, false),
-                _ if on_fits => (onboard, false, false),
-                // Runs onboard if chosen (nothing better exists), priced as external.
-                _ => (onboard + w.c_ext, false, true),
+                // Onboard; one that does not fit runs there only if chosen (nothing better
+                // exists), priced as external.
+                _ => (onboard_rest(c.time_s, w), false, !on_fits),
             };
             Pricing {
                 rest,
@@ -224,18 +227,10 @@ pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pri
 /// the run did: a remote solve whose actual time lands just over the budget was still a remote
 /// solve, not the onboard one [`price`] assumes for a candidate that fits nowhere.
 pub fn price_as_placed(c: &Candidate, w: &SelectionWeights, placed_remote: bool) -> f64 {
-    let time = |s: f64| time_term(s, w);
     match c.remote_time_s {
-        Some(r) if placed_remote && r.is_finite() && r >= 0.0 => time(r) + w.c_ext,
+        Some(r) if placed_remote && r.is_finite() && r >= 0.0 => time_term(r, w) + w.c_ext,
         // Onboard, or the thesis's rule (no remote time: external iff T_i ≥ T_ext).
-        _ => {
-            time(c.time_s)
-                + if w.is_external(c.time_s) {
-                    w.c_ext
-                } else {
-                    0.0
-                }
-        }
+        _ => onboard_rest(c.time_s, w),
     }
 }
 

@@ -203,14 +203,6 @@ pub fn add_curvature_from(h: &S9, q: &mut StageQ) {
     }
 }
 
-/// [`curvature`] added to a stage model (the tests' reference composition).
-#[cfg(test)]
-fn add_curvature(disc: &Discretization, vals: &[NodeVal], lx: f64, ly: f64, q: &mut StageQ) {
-    let mut h = [[0.0; 9]; 9];
-    curvature(disc, vals, lx, ly, &mut h);
-    add_curvature_from(&h, q);
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -274,7 +266,9 @@ mod tests {
 
                 let (lx, ly) = (rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
                 let before = (q.qxx, q.qux, q.quu);
-                add_curvature(&disc, &vals, lx, ly, &mut q);
+                let mut h: S9 = [[0.0; 9]; 9];
+                curvature(&disc, &vals, lx, ly, &mut h);
+                add_curvature_from(&h, &mut q);
                 let hc = disc.pose_curvature(&vals, lx, ly);
                 let hs = 1.0 + hc.amax();
                 for c in 0..7 {
