@@ -202,6 +202,10 @@ pub struct AgentReport {
     /// the time the remote attempt left.
     #[serde(default)]
     pub fallback_shortened: u64,
+    /// Paused remote solves (`remote_paused`) run onboard at a shorter horizon than planned,
+    /// the largest expected to fit the period, as a fallback's.
+    #[serde(default)]
+    pub paused_shortened: u64,
     /// Commands or decisions the bus refused to publish.
     pub publish_errors: u64,
     /// Compute time of onboard solves per N (× cpu_factor, or modeled).
@@ -281,7 +285,7 @@ impl fmt::Display for AgentReport {
         let fb = &self.fallbacks;
         writeln!(
             f,
-            "  remote not used: no live node {}, no reply {}, busy {}, rejected {}, late {}, bad reply {}, query error {}; {} fallbacks at a shorter N",
+            "  remote not used: no live node {}, no reply {}, busy {}, rejected {}, late {}, bad reply {}, query error {}; {} fallbacks and {} paused at a shorter N",
             fb.no_live_node,
             fb.no_reply,
             fb.busy,
@@ -289,7 +293,8 @@ impl fmt::Display for AgentReport {
             fb.late,
             fb.bad_reply,
             fb.query_error,
-            self.fallback_shortened
+            self.fallback_shortened,
+            self.paused_shortened
         )?;
         times(f, "onboard ", &self.onboard_solve_ms)?;
         times(f, "remote", &self.remote_solve_ms)?;

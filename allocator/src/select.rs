@@ -221,14 +221,29 @@ pub fn price(c: &Candidate, w: &SelectionWeights, remote_available: bool) -> Pri
     }
 }
 
-/// The rest of the cost of `c` (as [`Pricing::rest`]) where it was placed, whether or not it
-/// fits there: on a node `c_T (R_i/τ)² + c_ext`, onboard `c_T (T_i/τ)²` plus `c_ext` when
-/// `T_i ≥ T_ext` (7.2.1's `J_ext`). The audit prices the allocator's own choice so, by what
-/// the run did: a remote solve whose actual time lands just over the budget was still a remote
-/// solve, not the onboard one [`price`] assumes for a candidate that fits nowhere.
-pub fn price_as_placed(c: &Candidate, w: &SelectionWeights, placed_remote: bool) -> f64 {
-    match c.remote_time_s {
-        Some(r) if placed_remote && r.is_finite() && r >= 0.0 => time_term(r, w) + w.c_ext,
+/// Where a chosen candidate ran, as the agent's core carried it out (for [`price_as_placed`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Placed {
+    /// Solved onboard: planned so, or a remote choice the core kept onboard.
+    Onboard,
+    /// Solved on a node, its reply applied.
+    Node,
+    /// A request went out and came back with nothing usable after `lost_s`; then solved
+    /// onboard (a fallback, possibly at a shorter horizon).
+    AfterRemote { lost_s: f64 },
+}
+
+/// The rest of the cost of `c` (as [`Pricing::rest`]) where it ran, whether or not it fits
+/// there: on a node `c_T (R_i/τ)² + c_ext`; onboard `c_T (T_i/τ)²` plus `c_ext` when
+/// `T_i ≥ T_ext` (7.2.1's `J_ext`); after a remote attempt `c_T ((lost + T_i)/τ)² + c_ext`,
+/// the wait and the onboard solve both spent, and the request paid for. The audit prices the
+/// allocator's own choice so, by what the run did: a remote solve whose actual time lands
+/// just over the budget was still a remote solve, not the onboard one [`price`] assumes for a
+/// candidate that fits nowhere.
+pub fn price_as_placed(c: &Candidate, w: &SelectionWeights, placed: Placed) -> f64 {
+    match (placed, c.remote_time_s) {
+        (Placed::Node, Some(r)) if r.is_finite() && r >= 0.0 => time_term(r, w) + w.c_ext,
+        (Placed::AfterRemote { lost_s }, _) => time_term(lost_s + c.time_s, w) + w.c_ext,
         // Onboard, or the thesis's rule (no remote time: external iff T_i ≥ T_ext).
         _ => onboard_rest(c.time_s, w),
     }

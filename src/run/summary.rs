@@ -195,11 +195,14 @@ impl RunSummary {
                     let _ = writeln!(
                         s,
                         "  {} oracle audit: {} steps, agreement {:.1} %, regret {:.2} % \
-                         (always one horizon: {})",
+                         ({} fallbacks and {} held inputs priced as they ran; always one \
+                         horizon: {})",
                         a.robot,
                         au.steps,
                         100.0 * au.agreements as f64 / au.steps.max(1) as f64,
                         100.0 * au.regret_fraction,
+                        au.scored_fallbacks,
+                        au.scored_held,
                         au.constant_regret
                             .iter()
                             .map(|(h, r)| format!("N={h} {:.1} %", 100.0 * r))

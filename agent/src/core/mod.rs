@@ -35,15 +35,15 @@ use atoc_control::time::s_to_ns;
 use atoc_control::{DdrModel, DdrState};
 use atoc_nmpc::{Clock, ExitReason, NmpcSolver, NoClock, TargetState, WarmStart};
 use atoc_protocol::{
-    CameraUav, CameraUgv, ClockTick, Decision, EncoderReading, Horizon, Id, Placement,
-    SolveRequest, WheelCmd,
+    CameraUav, CameraUgv, ClockTick, Decision, DecisionOutcome, EncoderReading, Horizon, Id,
+    Placement, SolveRequest, WheelCmd,
 };
 
 use crate::config::{AgentConfig, PlacementMode};
 use crate::delay::{DelayEstimator, TimingModel, compensate};
 use crate::error::{AgentError, ConfigError, InputError};
 use crate::estimate::{Estimator, TargetEstimate};
-use crate::policy::{Features, Policy, PolicyContext};
+use crate::policy::{Features, Outcome, Placed, Policy, PolicyContext, Ran};
 use crate::remote::{FallbackReason, RemoteAttempt};
 use crate::report::AgentReport;
 use emitted::{DecisionMeta, Emitted};
@@ -297,7 +297,7 @@ impl AgentCore {
             held: self.sequence.as_ref(),
         };
         let choice = self.policy.decide(&ctx);
-        let horizon = choice.horizon.min(self.max_horizon);
+        let mut horizon = choice.horizon.min(self.max_horizon);
         if horizon != choice.horizon {
             tracing::warn!(
                 asked = %choice.horizon,
@@ -313,6 +313,20 @@ impl AgentCore {
                 placement = PlacementMode::Onboard;
                 remote_paused = true;
                 self.tally.report.remote_paused += 1;
+                // Kept onboard, it takes the horizon a fallback would: one sent away because it
+                // does not fit onboard would be stopped by its budget far from converged.
+                let delays = &self.delays;
+                let fits = budget::fallback_horizon(
+                    &self.cfg,
+                    horizon,
+                    self.policy.horizons(),
+                    0.0,
+                    |h| delays.expected_onboard_s(h),
+                );
+                if fits != horizon {
+                    self.tally.report.paused_shortened += 1;
+                    horizon = fits;
+                }
             }
         }
         let d_hat = if placement.is_remote() && live_nodes > 0 {
@@ -475,6 +489,8 @@ impl AgentCore {
             None if plan.remote_paused => Some("remote paused: replies not back in time".into()),
             None => None,
         };
+        // A request went out (and was paid for) unless there was no node to send it to.
+        let requested = plan.placement.is_remote() && reason != Some(FallbackReason::NoLiveNode);
         let emitted = match &solution {
             Some(s) if s.total_s < self.cfg.ts_s => {
                 if s.placement != Placement::Onboard {
@@ -496,6 +512,12 @@ impl AgentCore {
                 self.hold(t_k, lost_s, what, why)
             }
         };
+        self.policy.settle(&outcome(
+            n,
+            &emitted,
+            solution.as_ref(),
+            requested.then_some(lost_s),
+        ));
         // A solution, in time or late, is the newest plan: it is held from now on (a late one
         // only after this period's hold above).
         if let Some(s) = solution {
@@ -606,6 +628,36 @@ impl AgentCore {
         r.allocator = self.policy.allocator_report();
         r
     }
+}
+
+/// How the period's choice ran ([`Policy::settle`]): `lost_remote` is the time a request
+/// that went out lost before the onboard solve (`None`: no request, or its reply was used).
+fn outcome(
+    horizon: Horizon,
+    emitted: &Emitted,
+    solution: Option<&FreshSolution>,
+    lost_remote: Option<f64>,
+) -> Outcome {
+    let ran = match solution {
+        Some(s)
+            if matches!(
+                emitted.outcome,
+                DecisionOutcome::Fresh | DecisionOutcome::FallbackOnboard
+            ) =>
+        {
+            Ran::Solved(match (&s.placement, lost_remote) {
+                (Placement::Remote { .. }, _) => Placed::Node,
+                (Placement::Onboard, Some(lost_s)) => Placed::AfterRemote { lost_s },
+                (Placement::Onboard, None) => Placed::Onboard,
+            })
+        }
+        _ => Ran::Held {
+            omega_d: emitted.omega_d,
+            time_s: solution.map_or(emitted.actual_time_s, |s| s.total_s),
+            remote: lost_remote.is_some(),
+        },
+    };
+    Outcome { horizon, ran }
 }
 
 /// Refuses (and counts in `bad`) a stamp more than [`MAX_LEAD_NS`] after the latest tick.

@@ -8,11 +8,15 @@
 //! what always running horizon i would give, a chain that drifts from the agent's plan into
 //! other local minima; docs/allocator.md.) It scores the allocator's
 //! choice against that one with the actual values: the regret
-//! `Σ_k (J_k(chosen) − J_k(oracle)) / Σ_k J_k(oracle)`, and the prediction errors. Its solves
+//! `Σ_k (J_k(chosen) − J_k(oracle)) / Σ_k J_k(oracle)`, and the prediction errors. The choice
+//! is scored once the core has carried it out ([`super::Policy::settle`]), as it ran: where it
+//! was solved, a fallback with the time its request lost, a held input as that input. Its solves
 //! are not timed into the run: they are extra work done for the report only.
 
 use atoc_allocator::calibration::CalibrationSet;
-use atoc_allocator::select::{Candidate, SelectionWeights, price, price_as_placed, select_into};
+use atoc_allocator::select::{
+    Candidate, Placed, SelectionWeights, price, price_as_placed, select_into,
+};
 use atoc_bus::MonotonicClock;
 use atoc_control::DdrModel;
 use atoc_nmpc::{Clock, NmpcSolver, WarmStart};
@@ -23,6 +27,19 @@ use super::report::{AuditReport, PredictionError};
 use crate::config::AgentConfig;
 use crate::delay::TimingModel;
 use crate::error::ConfigError;
+
+/// How the allocator's choice ran, for its price ([`Oracle::score`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Ran {
+    /// A fresh solution of candidate `index`, solved where `placed` says.
+    Solved { index: usize, placed: Placed },
+    /// No fresh solution: `omega_d` applied after `time_s`, a request sent if `remote`.
+    Held {
+        omega_d: [f64; 2],
+        time_s: f64,
+        remote: bool,
+    },
+}
 
 #[derive(Debug, Clone, Default)]
 struct ErrorSums {
@@ -139,37 +156,71 @@ impl Oracle {
         true
     }
 
-    /// Scores `chosen` (an index into the candidates `horizons`, sent to a node when
-    /// `chosen_remote`) against the oracle; returns the oracle's index.
-    ///
-    /// The oracle's candidates are priced at their cheaper place that fits (eq. 7.2.1 on the
-    /// actual values). The allocator's choice is priced where it was placed
-    /// ([`price_as_placed`]): a remote solve whose actual time lands just over `T_ext` is still
-    /// the remote solve the run made, not the onboard solve of many times its length that
-    /// `price` assumes for a candidate that fits nowhere.
-    pub(super) fn score(
+    /// The oracle's choice on the last solved candidates (eq. 7.2.1 on the actual values),
+    /// each at its cheaper place that fits.
+    pub(super) fn best(
         &mut self,
-        horizons: &[Horizon],
-        predicted: &[Candidate],
-        chosen: usize,
-        chosen_remote: bool,
         weights: &SelectionWeights,
         remote_available: bool,
     ) -> Option<usize> {
-        let best = select_into(
+        select_into(
             &self.actual,
             weights,
             remote_available,
             &mut self.costs,
             &mut self.external,
         )
-        .ok()?;
+        .ok()
+    }
+
+    /// What the allocator's choice `chosen` cost as it `ran`, on the actual values: the input
+    /// term of the applied input and the rest where it ran ([`price_as_placed`]). A remote solve
+    /// whose actual time lands just over `T_ext` is still the remote solve the run made, not
+    /// the onboard solve of many times its length that `price` assumes for a candidate that
+    /// fits nowhere; a fallback pays the wait, the onboard solve and the request.
+    fn cost_as_ran(&self, ran: &Ran, u_ref: [f64; 2], weights: &SelectionWeights) -> Option<f64> {
+        Some(match *ran {
+            Ran::Solved { index, placed } => {
+                let c = self.actual.get(index)?;
+                c.input_term(u_ref, weights) + price_as_placed(c, weights, placed)
+            }
+            Ran::Held {
+                omega_d,
+                time_s,
+                remote,
+            } => {
+                // The wait before a request's fallback is priced as after a remote attempt.
+                let (t, placed) = if remote {
+                    (0.0, Placed::AfterRemote { lost_s: time_s })
+                } else {
+                    (time_s, Placed::Onboard)
+                };
+                let c = Candidate::onboard(0, omega_d, t);
+                c.input_term(u_ref, weights) + price_as_placed(&c, weights, placed)
+            }
+        })
+    }
+
+    /// Scores the allocator's choice `chosen` (an index into the candidates `horizons`),
+    /// which `ran` so, against the oracle; returns the oracle's index.
+    ///
+    /// The oracle's candidates are priced at their cheaper place that fits (eq. 7.2.1 on the
+    /// actual values); the allocator's choice as it ran ([`Self::cost_as_ran`]).
+    pub(super) fn score(
+        &mut self,
+        horizons: &[Horizon],
+        predicted: &[Candidate],
+        chosen: usize,
+        ran: &Ran,
+        weights: &SelectionWeights,
+        remote_available: bool,
+    ) -> Option<usize> {
+        let best = self.best(weights, remote_available)?;
         let u_ref = self.actual.iter().max_by_key(|a| a.horizon)?.u_radps;
-        let ours = &self.actual[chosen];
-        let cost_chosen =
-            ours.input_term(u_ref, weights) + price_as_placed(ours, weights, chosen_remote);
+        let cost_chosen = self.cost_as_ran(ran, u_ref, weights)?;
         tracing::trace!(
             chosen = horizons[chosen].get(),
+            ran = ?ran,
             oracle = horizons[best].get(),
             cost_chosen,
             cost_oracle = self.costs[best],
@@ -180,6 +231,14 @@ impl Oracle {
         );
         let r = &mut self.report;
         r.steps += 1;
+        match ran {
+            Ran::Solved {
+                placed: Placed::AfterRemote { .. },
+                ..
+            } => r.scored_fallbacks += 1,
+            Ran::Held { .. } => r.scored_held += 1,
+            Ran::Solved { .. } => {}
+        }
         *r.oracle_choices.entry(horizons[best]).or_default() += 1;
         r.agreements += u64::from(best == chosen);
         r.cost_allocator += cost_chosen;
@@ -281,51 +340,97 @@ mod tests {
         [30, 100].map(|h| Horizon::new(h).unwrap()).to_vec()
     }
 
+    /// c_ext = 5, τ = 30 ms, and the time term `c_T (T/τ)²` they give.
+    fn weights() -> SelectionWeights {
+        SelectionWeights {
+            c_ext: 5.0,
+            time_scale_s: 0.03,
+            ..SelectionWeights::default()
+        }
+    }
+
+    fn t(x: f64) -> f64 {
+        50.0 * (x / 0.03) * (x / 0.03)
+    }
+
+    /// An oracle whose last solves gave N = 30 at `[2, 1]` in 6 ms (1.1 ms on the node) and
+    /// N = 100 at `[3, 1]` in `t100_s` onboard, `r100_s` on the node.
+    fn oracle(t100_s: f64, r100_s: f64) -> Oracle {
+        let mut o = Oracle::new(&AgentConfig::default(), 2, false).unwrap();
+        o.actual = vec![
+            Candidate {
+                remote_time_s: Some(0.0011),
+                ..Candidate::onboard(30, [2.0, 1.0], 0.006)
+            },
+            Candidate {
+                remote_time_s: Some(r100_s),
+                ..Candidate::onboard(100, [3.0, 1.0], t100_s)
+            },
+        ];
+        o
+    }
+
     /// The allocator's choice is scored where it ran; the oracle's at its cheaper fitting
     /// place. N = 100 went to the node, whose actual reply (21 ms) lands just over T_ext = 20 ms:
     /// it fits nowhere, but the run made a 21 ms remote solve, not a 1.2 s onboard one.
     #[test]
     fn a_remote_choice_over_the_budget_is_scored_as_the_remote_solve_it_was() {
-        let cfg = AgentConfig::default();
-        let w = SelectionWeights {
-            c_ext: 5.0,
-            time_scale_s: 0.03,
-            ..SelectionWeights::default()
-        };
-        let t = |x: f64| 50.0 * (x / 0.03) * (x / 0.03);
-        let score = |chosen: usize, chosen_remote: bool| {
-            let mut o = Oracle::new(&cfg, 2, false).unwrap();
-            o.actual = vec![
-                Candidate {
-                    remote_time_s: Some(0.0011),
-                    ..Candidate::onboard(30, [2.0, 1.0], 0.006)
-                },
-                Candidate {
-                    remote_time_s: Some(0.021),
-                    ..Candidate::onboard(100, [3.0, 1.0], 1.2)
-                },
-            ];
-            let best = o.score(
-                &horizons(),
-                &o.actual.clone(),
-                chosen,
-                chosen_remote,
-                &w,
-                true,
-            );
+        let w = weights();
+        let score = |chosen: usize, ran: Ran| {
+            let mut o = oracle(1.2, 0.021);
+            let best = o.score(&horizons(), &o.actual.clone(), chosen, &ran, &w, true);
             (best, o.report.cost_allocator, o.report.cost_oracle)
         };
         // The oracle: N = 30 onboard, 10·(1 + 0) + t(6 ms).
-        let oracle = 10.0 + t(0.006);
-        let (best, ours, o) = score(1, true);
+        let oracle_cost = 10.0 + t(0.006);
+        let solved = |index, placed| Ran::Solved { index, placed };
+        let (best, ours, o) = score(1, solved(1, Placed::Node));
         assert_eq!(best, Some(0));
-        assert!((o - oracle).abs() <= 1e-12 * oracle);
+        assert!((o - oracle_cost).abs() <= 1e-12 * oracle_cost);
         assert!((ours - (t(0.021) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
         // Had it run onboard, it would be the 1.2 s solve and J_ext.
-        let (_, ours, _) = score(1, false);
+        let (_, ours, _) = score(1, solved(1, Placed::Onboard));
         assert!((ours - (t(1.2) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
         // Choosing the oracle's candidate where the oracle puts it scores zero regret.
-        let (_, ours, o) = score(0, false);
+        let (_, ours, o) = score(0, solved(0, Placed::Onboard));
         assert_eq!(ours, o);
+    }
+
+    /// The choice is scored as the core ran it: a fallback at N = 30 after a request lost
+    /// 25 ms pays N = 30's input term, the wait with its solve, and c_ext; a held input pays
+    /// its own difference from N = 100's.
+    #[test]
+    fn a_fallback_and_a_held_input_are_scored_as_they_ran() {
+        let w = weights();
+        let mut o = oracle(0.4, 0.012);
+        let predicted = o.actual.clone();
+        // What one period adds to the allocator's sum.
+        let mut cost_of = |ran: Ran| {
+            let before = o.report.cost_allocator;
+            o.score(&horizons(), &predicted, 1, &ran, &w, true).unwrap();
+            o.report.cost_allocator - before
+        };
+        let close = |got: f64, expected: f64| (got - expected).abs() <= 1e-9 * expected;
+        let fallback = cost_of(Ran::Solved {
+            index: 0,
+            placed: Placed::AfterRemote { lost_s: 0.025 },
+        });
+        assert!(close(fallback, 10.0 + t(0.031) + 5.0), "{fallback}");
+        // The same request without a fallback (strict remote): the held [1, 1] was applied.
+        let held = cost_of(Ran::Held {
+            omega_d: [1.0, 1.0],
+            time_s: 0.025,
+            remote: true,
+        });
+        assert!(close(held, 10.0 * 4.0 + t(0.025) + 5.0), "{held}");
+        // A late onboard solve: the held input after the whole solve, J_ext past T_ext.
+        let late = cost_of(Ran::Held {
+            omega_d: [3.0, 1.0],
+            time_s: 0.05,
+            remote: false,
+        });
+        assert!(close(late, t(0.05) + 5.0), "{late}");
+        let r = &o.report;
+        assert_eq!((r.scored_fallbacks, r.scored_held, r.steps), (1, 2, 3));
     }
 }

@@ -1,6 +1,7 @@
 //! What a policy sees and what it chooses.
 
 pub use atoc_allocator::Features;
+pub use atoc_allocator::select::Placed;
 use atoc_control::DdrState;
 use atoc_nmpc::TargetState;
 use atoc_protocol::{Horizon, HorizonPrediction};
@@ -41,12 +42,38 @@ pub struct Choice {
     pub predictions: Vec<HorizonPrediction>,
 }
 
+/// How the core carried out a period's choice, once it is known ([`Policy::settle`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// The horizon whose fresh solution was applied: the choice, or a fallback's shorter one.
+    pub horizon: Horizon,
+    pub ran: Ran,
+}
+
+/// Where the applied command came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Ran {
+    /// A fresh solution of [`Outcome::horizon`], solved where `placed` says.
+    Solved(Placed),
+    /// No fresh solution in time (none came, or it was late): the held sequence's input, or
+    /// zero, was applied. `time_s` is what the period spent; `remote` whether a request
+    /// went out.
+    Held {
+        omega_d: [f64; 2],
+        time_s: f64,
+        remote: bool,
+    },
+}
+
 /// Chooses N and the placement each period (called only once ξ̃ and ξ̃_t exist).
 pub trait Policy: Send {
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice;
 
     /// The horizons it chooses among (an onboard fallback takes the largest that fits).
     fn horizons(&self) -> &[Horizon];
+
+    /// How the last [`Self::decide`]'s choice ran (called once per decision, after it).
+    fn settle(&mut self, _outcome: &Outcome) {}
 
     /// What the GP allocator did (its choices and, when audited, the oracle's score).
     fn allocator_report(&self) -> Option<AllocatorReport> {

@@ -24,7 +24,7 @@
 //! horizon took does not make a long solve look as if it fits onboard.
 //!
 //! With `audit = true` an oracle also solves every candidate each period and scores the
-//! choice; with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
+//! choice once the core reports how it ran ([`Policy::settle`]); with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
 //! what better predictions could give).
 //!
 //! The allocator crate counts horizons as `u16`; they become [`Horizon`]s here, once, when
@@ -35,9 +35,9 @@ use atoc_allocator::model_file::{AllocatorModel, Predictor};
 use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
 use atoc_protocol::{Horizon, HorizonPrediction};
 
-use super::audit::Oracle;
+use super::audit::{Oracle, Ran};
 use super::builtin::invalid_model;
-use super::choice::{Choice, Policy, PolicyContext};
+use super::choice::{self, Choice, Outcome, Placed, Policy, PolicyContext};
 use super::report::AllocatorReport;
 use crate::config::{AgentConfig, AllocatorApply, AllocatorConfig, PlacementMode};
 use crate::error::ConfigError;
@@ -60,6 +60,8 @@ pub struct AllocatorPolicy {
     apply_oracle: bool,
     report: AllocatorReport,
     cpu_factor: f64,
+    /// The audited choice of the last decision, scored once the core says how it ran.
+    pending: Option<Pending>,
     /// Simulated time of the last remote choice, and the probe period while none fits.
     last_remote_ns: Option<u64>,
     probe_ns: u64,
@@ -137,6 +139,7 @@ impl AllocatorPolicy {
             apply_oracle,
             report: AllocatorReport::default(),
             cpu_factor: cfg.cpu_factor,
+            pending: None,
             last_remote_ns: None,
             probe_ns: atoc_control::time::s_to_ns(cfg.remote_probe_s),
         })
@@ -232,20 +235,21 @@ impl Policy for AllocatorPolicy {
             })
             .collect();
         let mut external = self.external[pick];
+        self.pending = None;
         if let Some(o) = self.oracle.as_mut()
             && o.solve_all(ctx, &self.horizons, link_s, self.cpu_factor)
-            && let Some(best) = o.score(
-                &self.horizons,
-                &self.predicted,
-                pick,
-                external && remote,
-                &self.weights,
-                remote,
-            )
-            && self.apply_oracle
         {
-            pick = best;
-            external = o.external[best];
+            self.pending = Some(Pending {
+                pick,
+                remote: external && remote,
+                remote_available: remote,
+            });
+            if self.apply_oracle
+                && let Some(best) = o.best(&self.weights, remote)
+            {
+                pick = best;
+                external = o.external[best];
+            }
         }
         let horizon = self.horizons[pick];
         let r = &mut self.report;
@@ -274,11 +278,68 @@ impl Policy for AllocatorPolicy {
         }
     }
 
+    /// Scores the audited choice as the core ran it. With the oracle's choice applied, the
+    /// allocator's own did not run: it is priced where the policy placed it.
+    fn settle(&mut self, outcome: &Outcome) {
+        let (Some(p), Some(o)) = (self.pending.take(), self.oracle.as_mut()) else {
+            return;
+        };
+        let as_planned = Ran::Solved {
+            index: p.pick,
+            placed: if p.remote {
+                Placed::Node
+            } else {
+                Placed::Onboard
+            },
+        };
+        let ran = if self.apply_oracle {
+            as_planned
+        } else {
+            match outcome.ran {
+                choice::Ran::Solved(placed) => {
+                    match self.horizons.iter().position(|&h| h == outcome.horizon) {
+                        Some(index) => Ran::Solved { index, placed },
+                        None => {
+                            tracing::debug!(horizon = %outcome.horizon, "not a candidate: scored as chosen");
+                            as_planned
+                        }
+                    }
+                }
+                choice::Ran::Held {
+                    omega_d,
+                    time_s,
+                    remote,
+                } => Ran::Held {
+                    omega_d,
+                    time_s,
+                    remote,
+                },
+            }
+        };
+        o.score(
+            &self.horizons,
+            &self.predicted,
+            p.pick,
+            &ran,
+            &self.weights,
+            p.remote_available,
+        );
+    }
+
     fn allocator_report(&self) -> Option<AllocatorReport> {
         let mut r = self.report.clone();
         r.audit = self.oracle.as_ref().map(|o| o.report(&self.horizons));
         Some(r)
     }
+}
+
+/// An audited decision waiting for its outcome.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    pick: usize,
+    /// Sent to a node by the policy.
+    remote: bool,
+    remote_available: bool,
 }
 
 /// Each candidate's remote time: `link_s` + its solve on the node, `T_i / cpu_factor` (`None`

@@ -14,7 +14,7 @@ mod gp;
 mod report;
 
 pub use builtin::{BUILTIN_MODEL, builtin_model_bytes, load_model, model_bytes, profile_of};
-pub use choice::{Choice, Features, Policy, PolicyContext};
+pub use choice::{Choice, Features, Outcome, Placed, Policy, PolicyContext, Ran};
 pub use fixed::FixedPolicy;
 pub use gp::AllocatorPolicy;
 pub use report::{AllocatorReport, AuditReport, PredictionError};

@@ -36,9 +36,16 @@ pub struct AuditReport {
     pub oracle_choices: BTreeMap<Horizon, u64>,
     /// Steps where the allocator chose the oracle's horizon.
     pub agreements: u64,
-    /// Σ_k J_k of the allocator's choices, with actual (u, T), each priced where it was
-    /// placed (`atoc_allocator::select::price_as_placed`).
+    /// Σ_k J_k of the allocator's choices, with actual (u, T), each priced as the core ran
+    /// it (`atoc_allocator::select::price_as_placed`): where it was solved, a fallback with
+    /// its wait, a held input as the input it was.
     pub cost_allocator: f64,
+    /// Scored periods whose choice fell back onboard after a request gave nothing usable.
+    #[serde(default)]
+    pub scored_fallbacks: u64,
+    /// Scored periods that applied the held sequence (or zero): no fresh solution in time.
+    #[serde(default)]
+    pub scored_held: u64,
     /// Σ_k J_k of the oracle's choices.
     pub cost_oracle: f64,
     /// (cost_allocator − cost_oracle) / cost_oracle.

@@ -3,6 +3,7 @@
 //! bad features fall back, and the audit's oracle is the argmin of the actual costs.
 
 use atoc_agent::config::{AllocatorApply, PolicyKind, TimingMode};
+use atoc_agent::policy::{Outcome, Placed, Ran};
 use atoc_agent::{AgentConfig, AllocatorPolicy, DelayEstimator, Features, PlacementMode, Policy};
 use atoc_agent::{ConfigError, PolicyContext};
 use atoc_allocator::features::FeatureSet;
@@ -145,7 +146,22 @@ fn decide(
         ts_s: cfg.ts_s,
         held: None,
     };
-    p.decide(&ctx)
+    let choice = p.decide(&ctx);
+    settle_as_planned(p, &choice);
+    choice
+}
+
+/// Tells the policy its choice ran as it planned it (the core's part, for the audit).
+fn settle_as_planned(p: &mut dyn Policy, choice: &atoc_agent::Choice) {
+    let placed = if choice.placement.is_remote() {
+        Placed::Node
+    } else {
+        Placed::Onboard
+    };
+    p.settle(&Outcome {
+        horizon: choice.horizon,
+        ran: Ran::Solved(placed),
+    });
 }
 
 #[test]
@@ -336,6 +352,7 @@ fn the_oracle_solves_every_candidate_from_the_held_plan() {
             ts_s: cfg.ts_s,
             held: Some(&held),
         });
+        settle_as_planned(&mut policy, &choice);
         let from_held = actual(&mut solver, &x, &t, &|h| {
             held.warm_start(stamp_ns, ts_ns, Horizon::new(h).unwrap())
         });

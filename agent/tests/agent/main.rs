@@ -2,6 +2,7 @@
 mod allocator;
 mod config;
 mod gate;
+mod outcome;
 mod placement;
 mod safety;
 mod service;

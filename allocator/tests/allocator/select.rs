@@ -4,7 +4,7 @@
 use approx::assert_relative_eq;
 use atoc_allocator::AllocatorError;
 use atoc_allocator::select::{
-    Candidate, SelectionWeights, price, price_as_placed, select, select_into,
+    Candidate, Placed, SelectionWeights, price, price_as_placed, select, select_into,
 };
 use proptest::prelude::*;
 
@@ -342,13 +342,13 @@ fn a_choice_is_priced_where_it_was_placed_even_over_the_budget() {
     assert_relative_eq!(p.rest, t(1.2) + 5.0, max_relative = 1e-12);
     // Sent to the node, it is what the node's 21 ms cost, not the 1.2 s onboard solve.
     assert_relative_eq!(
-        price_as_placed(&over, &w, true),
+        price_as_placed(&over, &w, Placed::Node),
         t(0.021) + 5.0,
         max_relative = 1e-12
     );
     // Run onboard, it is the onboard solve with J_ext.
     assert_relative_eq!(
-        price_as_placed(&over, &w, false),
+        price_as_placed(&over, &w, Placed::Onboard),
         t(1.2) + 5.0,
         max_relative = 1e-12
     );
@@ -356,9 +356,21 @@ fn a_choice_is_priced_where_it_was_placed_even_over_the_budget() {
     let both_fit = both(30, [2.5, 0.5], 0.012, 0.002);
     assert!(price(&both_fit, &w, true).external);
     assert_relative_eq!(
-        price_as_placed(&both_fit, &w, false),
+        price_as_placed(&both_fit, &w, Placed::Onboard),
         t(0.012),
         max_relative = 1e-12
+    );
+    // A fallback: the 15 ms the request lost, then the 12 ms onboard solve, and c_ext.
+    let after = Placed::AfterRemote { lost_s: 0.015 };
+    assert_relative_eq!(
+        price_as_placed(&both_fit, &w, after),
+        t(0.027) + 5.0,
+        max_relative = 1e-12
+    );
+    // It costs more than either place alone: the wait is spent and the request paid for.
+    assert!(price_as_placed(&both_fit, &w, after) > price_as_placed(&both_fit, &w, Placed::Node));
+    assert!(
+        price_as_placed(&both_fit, &w, after) > price_as_placed(&both_fit, &w, Placed::Onboard)
     );
 }
 
@@ -374,7 +386,8 @@ proptest! {
         let c = Candidate { remote_time_s: r, ..cand(60, [1.0, -1.0], t) };
         let p = price(&c, &w, remote);
         if !p.fits_nowhere {
-            prop_assert!((price_as_placed(&c, &w, p.external) - p.rest).abs() <= 1e-12 * (1.0 + p.rest));
+            let placed = if p.external { Placed::Node } else { Placed::Onboard };
+            prop_assert!((price_as_placed(&c, &w, placed) - p.rest).abs() <= 1e-12 * (1.0 + p.rest));
         }
     }
 }
