@@ -38,6 +38,8 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
         cfg.agent.link_delay = LinkDelay {
             schedule: vec![[rise_s, 0.03]],
         };
+        // Audited, so that each period is scored as the core ran it.
+        cfg.agent.policy.allocator.audit = true;
         let (cfg_ts_s, probe_s) = (cfg.agent.ts_s, cfg.agent.remote_probe_s);
         let s = crate::run::chase(cfg, WireFormat::Postcard);
         let a = s.agents[0].allocator.as_ref().expect("the allocator ran");
@@ -74,5 +76,15 @@ fn large_horizons_go_to_the_node_on_a_fast_link_and_come_back_when_it_slows() {
             r.fallbacks.late
         );
         assert_eq!(r.missed_deadlines, 0, "{scenario}");
+        // The audit priced every one of those fallbacks as the fallback it was (the late
+        // request's wait, the onboard solve, c_ext), not as the remote solve that was planned.
+        let au = a.audit.as_ref().expect("audited");
+        assert_eq!(au.solver_errors, 0, "{scenario}");
+        assert_eq!(au.steps, a.decisions, "{scenario}: every decision scored");
+        let fb = &r.fallbacks;
+        let requested =
+            fb.no_reply + fb.busy + fb.rejected + fb.late + fb.bad_reply + fb.query_error;
+        assert_eq!(au.scored_fallbacks, requested, "{scenario}");
+        assert_eq!(au.scored_held, 0, "{scenario}");
     }
 }
