@@ -41,6 +41,30 @@ pub(super) enum Ran {
     },
 }
 
+/// What choosing `c` would have cost had it been the choice in every period (its cost
+/// `cost` as the oracle prices it), for the constant baselines. A candidate that fits nowhere
+/// is what a constant choice would still have to run: priced at the cheaper of the places it
+/// could have been sent to, as it would have run there ([`price_as_placed`]), not at the
+/// onboard solve `price` assumes for a candidate only chosen when nothing else is left.
+fn constant_cost(
+    c: &Candidate,
+    cost: f64,
+    u_ref: [f64; 2],
+    weights: &SelectionWeights,
+    remote_available: bool,
+) -> f64 {
+    if !price(c, weights, remote_available).fits_nowhere {
+        return cost;
+    }
+    let onboard = price_as_placed(c, weights, Placed::Onboard);
+    let rest = if remote_available {
+        onboard.min(price_as_placed(c, weights, Placed::Node))
+    } else {
+        onboard
+    };
+    c.input_term(u_ref, weights) + rest
+}
+
 #[derive(Debug, Clone, Default)]
 struct ErrorSums {
     n: u64,
@@ -243,8 +267,14 @@ impl Oracle {
         r.agreements += u64::from(best == chosen);
         r.cost_allocator += cost_chosen;
         r.cost_oracle += self.costs[best];
-        for (sum, c) in self.cost_constant.iter_mut().zip(&self.costs) {
-            *sum += c;
+        for (i, sum) in self.cost_constant.iter_mut().enumerate() {
+            *sum += constant_cost(
+                &self.actual[i],
+                self.costs[i],
+                u_ref,
+                weights,
+                remote_available,
+            );
         }
         self.record_calibration(predicted, weights, remote_available);
         for ((e, p), a) in self.errors.iter_mut().zip(predicted).zip(&self.actual) {
@@ -379,20 +409,28 @@ mod tests {
         let score = |chosen: usize, ran: Ran| {
             let mut o = oracle(1.2, 0.021);
             let best = o.score(&horizons(), &o.actual.clone(), chosen, &ran, &w, true);
-            (best, o.report.cost_allocator, o.report.cost_oracle)
+            let n100 = o.report(&horizons()).constant_regret[&horizons()[1]];
+            (best, o.report.cost_allocator, o.report.cost_oracle, n100)
         };
         // The oracle: N = 30 onboard, 10·(1 + 0) + t(6 ms).
         let oracle_cost = 10.0 + t(0.006);
         let solved = |index, placed| Ran::Solved { index, placed };
-        let (best, ours, o) = score(1, solved(1, Placed::Node));
+        let (best, ours, o, n100) = score(1, solved(1, Placed::Node));
         assert_eq!(best, Some(0));
         assert!((o - oracle_cost).abs() <= 1e-12 * oracle_cost);
         assert!((ours - (t(0.021) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
+        // Always N = 100 would have been the 21 ms remote solve too (its cheaper place, though
+        // it fits nowhere), not the 1.2 s onboard one.
+        let constant = (t(0.021) + 5.0 - oracle_cost) / oracle_cost;
+        assert!(
+            (n100 - constant).abs() <= 1e-12 * constant,
+            "{n100} {constant}"
+        );
         // Had it run onboard, it would be the 1.2 s solve and J_ext.
-        let (_, ours, _) = score(1, solved(1, Placed::Onboard));
+        let (_, ours, _, _) = score(1, solved(1, Placed::Onboard));
         assert!((ours - (t(1.2) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
         // Choosing the oracle's candidate where the oracle puts it scores zero regret.
-        let (_, ours, o) = score(0, solved(0, Placed::Onboard));
+        let (_, ours, o, _) = score(0, solved(0, Placed::Onboard));
         assert_eq!(ours, o);
     }
 

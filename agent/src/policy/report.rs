@@ -51,7 +51,8 @@ pub struct AuditReport {
     /// (cost_allocator − cost_oracle) / cost_oracle.
     pub regret_fraction: f64,
     /// Per horizon: the regret of choosing it in every scored step (same steps, same held
-    /// plans): what the allocator's predictions have to beat.
+    /// plans): what the allocator's predictions have to beat. Where it fits no budget, at the
+    /// cheaper place it could have run.
     #[serde(default)]
     pub constant_regret: BTreeMap<Horizon, f64>,
     /// Per horizon: RMS of the predicted minus actual first input (both wheels) and time.
