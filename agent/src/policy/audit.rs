@@ -22,24 +22,11 @@ use atoc_control::DdrModel;
 use atoc_nmpc::{Clock, NmpcSolver, WarmStart};
 use atoc_protocol::Horizon;
 
-use super::choice::PolicyContext;
+use super::choice::{PolicyContext, Ran};
 use super::report::{AuditReport, PredictionError};
 use crate::config::AgentConfig;
 use crate::delay::TimingModel;
 use crate::error::ConfigError;
-
-/// How the allocator's choice ran, for its price ([`Oracle::score`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Ran {
-    /// A fresh solution of candidate `index`, solved where `placed` says.
-    Solved { index: usize, placed: Placed },
-    /// No fresh solution: `omega_d` applied after `time_s`, a request sent if `remote`.
-    Held {
-        omega_d: [f64; 2],
-        time_s: f64,
-        remote: bool,
-    },
-}
 
 /// What choosing `c` would have cost had it been the choice in every period (its cost
 /// `cost` as the oracle prices it), for the constant baselines. A candidate that fits nowhere
@@ -79,6 +66,8 @@ pub const CALIBRATION_PERIODS_MAX: usize = 200_000;
 
 /// Solves every candidate for real (module docs).
 pub(super) struct Oracle {
+    /// The candidates, in the policy's order.
+    horizons: Vec<Horizon>,
     solver: NmpcSolver,
     /// The warm start of the candidate being solved.
     warm: Vec<f64>,
@@ -102,15 +91,17 @@ pub(super) struct Oracle {
 impl Oracle {
     pub(super) fn new(
         cfg: &AgentConfig,
-        horizons: usize,
+        candidates: &[Horizon],
         apply: bool,
     ) -> Result<Self, ConfigError> {
+        let horizons = candidates.len();
         let model = DdrModel::new(cfg.ddr).map_err(|e| ConfigError::Invalid {
             field: "ddr",
             reason: e.to_string(),
         })?;
         let solver = NmpcSolver::new(model, cfg.nmpc).map_err(ConfigError::Nmpc)?;
         Ok(Self {
+            horizons: candidates.to_vec(),
             solver,
             warm: Vec::with_capacity(2 * cfg.nmpc.max_horizon),
             timing: TimingModel::new(cfg),
@@ -138,13 +129,12 @@ impl Oracle {
     pub(super) fn solve_all(
         &mut self,
         ctx: &PolicyContext<'_>,
-        horizons: &[Horizon],
         link_s: Option<f64>,
         cpu_factor: f64,
     ) -> bool {
         self.actual.clear();
         let ts_ns = atoc_control::time::s_to_ns(ctx.ts_s);
-        for &h in horizons {
+        for &h in &self.horizons {
             let n = h.steps();
             let warm = match ctx.held {
                 Some(seq) if seq.warm_start_into(ctx.stamp_ns, ts_ns, h, &mut self.warm) => {
@@ -197,15 +187,22 @@ impl Oracle {
         .ok()
     }
 
-    /// What the allocator's choice `chosen` cost as it `ran`, on the actual values: the input
-    /// term of the applied input and the rest where it ran ([`price_as_placed`]). A remote solve
-    /// whose actual time lands just over `T_ext` is still the remote solve the run made, not
-    /// the onboard solve of many times its length that `price` assumes for a candidate that
-    /// fits nowhere; a fallback pays the wait, the onboard solve and the request.
-    fn cost_as_ran(&self, ran: &Ran, u_ref: [f64; 2], weights: &SelectionWeights) -> Option<f64> {
+    /// What the allocator's choice cost as it `ran` (a fresh solution of candidate `applied`,
+    /// or a held input), on the actual values: the input term of the applied input and the
+    /// rest where it ran ([`price_as_placed`]). A remote solve whose actual time lands just
+    /// over `T_ext` is still the remote solve the run made, not the onboard solve of many
+    /// times its length that `price` assumes for a candidate that fits nowhere; a fallback
+    /// pays the wait, the onboard solve and the request.
+    fn cost_as_ran(
+        &self,
+        applied: usize,
+        ran: &Ran,
+        u_ref: [f64; 2],
+        weights: &SelectionWeights,
+    ) -> Option<f64> {
         Some(match *ran {
-            Ran::Solved { index, placed } => {
-                let c = self.actual.get(index)?;
+            Ran::Solved(placed) => {
+                let c = self.actual.get(applied)?;
                 c.input_term(u_ref, weights) + price_as_placed(c, weights, placed)
             }
             Ran::Held {
@@ -225,25 +222,28 @@ impl Oracle {
         })
     }
 
-    /// Scores the allocator's choice `chosen` (an index into the candidates `horizons`),
-    /// which `ran` so, against the oracle; returns the oracle's index.
+    /// Scores the allocator's choice `chosen` (an index into the candidates),
+    /// which `ran` so (with candidate `applied`'s solution, when fresh), against the oracle;
+    /// returns the oracle's index.
     ///
     /// The oracle's candidates are priced at their cheaper place that fits (eq. 7.2.1 on the
     /// actual values); the allocator's choice as it ran ([`Self::cost_as_ran`]).
     pub(super) fn score(
         &mut self,
-        horizons: &[Horizon],
         predicted: &[Candidate],
         chosen: usize,
+        applied: usize,
         ran: &Ran,
         weights: &SelectionWeights,
         remote_available: bool,
     ) -> Option<usize> {
         let best = self.best(weights, remote_available)?;
+        let horizons = &self.horizons;
         let u_ref = self.actual.iter().max_by_key(|a| a.horizon)?.u_radps;
-        let cost_chosen = self.cost_as_ran(ran, u_ref, weights)?;
+        let cost_chosen = self.cost_as_ran(applied, ran, u_ref, weights)?;
         tracing::trace!(
             chosen = horizons[chosen].get(),
+            applied = horizons[applied].get(),
             ran = ?ran,
             oracle = horizons[best].get(),
             cost_chosen,
@@ -256,12 +256,9 @@ impl Oracle {
         let r = &mut self.report;
         r.steps += 1;
         match ran {
-            Ran::Solved {
-                placed: Placed::AfterRemote { .. },
-                ..
-            } => r.scored_fallbacks += 1,
+            Ran::Solved(Placed::AfterRemote { .. }) => r.scored_fallbacks += 1,
             Ran::Held { .. } => r.scored_held += 1,
-            Ran::Solved { .. } => {}
+            Ran::Solved(_) => {}
         }
         *r.oracle_choices.entry(horizons[best]).or_default() += 1;
         r.agreements += u64::from(best == chosen);
@@ -325,7 +322,8 @@ impl Oracle {
         }
     }
 
-    pub(super) fn report(&self, horizons: &[Horizon]) -> AuditReport {
+    pub(super) fn report(&self) -> AuditReport {
+        let horizons = &self.horizons;
         let mut r = self.report.clone();
         let regret = |cost: f64| {
             if r.cost_oracle > 0.0 {
@@ -386,7 +384,7 @@ mod tests {
     /// An oracle whose last solves gave N = 30 at `[2, 1]` in 6 ms (1.1 ms on the node) and
     /// N = 100 at `[3, 1]` in `t100_s` onboard, `r100_s` on the node.
     fn oracle(t100_s: f64, r100_s: f64) -> Oracle {
-        let mut o = Oracle::new(&AgentConfig::default(), 2, false).unwrap();
+        let mut o = Oracle::new(&AgentConfig::default(), &horizons(), false).unwrap();
         o.actual = vec![
             Candidate {
                 remote_time_s: Some(0.0011),
@@ -406,16 +404,16 @@ mod tests {
     #[test]
     fn a_remote_choice_over_the_budget_is_scored_as_the_remote_solve_it_was() {
         let w = weights();
-        let score = |chosen: usize, ran: Ran| {
+        let score = |chosen: usize, placed: Placed| {
             let mut o = oracle(1.2, 0.021);
-            let best = o.score(&horizons(), &o.actual.clone(), chosen, &ran, &w, true);
-            let n100 = o.report(&horizons()).constant_regret[&horizons()[1]];
+            let ran = Ran::Solved(placed);
+            let best = o.score(&o.actual.clone(), chosen, chosen, &ran, &w, true);
+            let n100 = o.report().constant_regret[&horizons()[1]];
             (best, o.report.cost_allocator, o.report.cost_oracle, n100)
         };
         // The oracle: N = 30 onboard, 10·(1 + 0) + t(6 ms).
         let oracle_cost = 10.0 + t(0.006);
-        let solved = |index, placed| Ran::Solved { index, placed };
-        let (best, ours, o, n100) = score(1, solved(1, Placed::Node));
+        let (best, ours, o, n100) = score(1, Placed::Node);
         assert_eq!(best, Some(0));
         assert!((o - oracle_cost).abs() <= 1e-12 * oracle_cost);
         assert!((ours - (t(0.021) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
@@ -427,10 +425,10 @@ mod tests {
             "{n100} {constant}"
         );
         // Had it run onboard, it would be the 1.2 s solve and J_ext.
-        let (_, ours, _, _) = score(1, solved(1, Placed::Onboard));
+        let (_, ours, _, _) = score(1, Placed::Onboard);
         assert!((ours - (t(1.2) + 5.0)).abs() <= 1e-12 * ours, "{ours}");
         // Choosing the oracle's candidate where the oracle puts it scores zero regret.
-        let (_, ours, o, _) = score(0, solved(0, Placed::Onboard));
+        let (_, ours, o, _) = score(0, Placed::Onboard);
         assert_eq!(ours, o);
     }
 
@@ -443,30 +441,33 @@ mod tests {
         let mut o = oracle(0.4, 0.012);
         let predicted = o.actual.clone();
         // What one period adds to the allocator's sum.
-        let mut cost_of = |ran: Ran| {
+        let mut cost_of = |applied: usize, ran: Ran| {
             let before = o.report.cost_allocator;
-            o.score(&horizons(), &predicted, 1, &ran, &w, true).unwrap();
+            o.score(&predicted, 1, applied, &ran, &w, true).unwrap();
             o.report.cost_allocator - before
         };
         let close = |got: f64, expected: f64| (got - expected).abs() <= 1e-9 * expected;
-        let fallback = cost_of(Ran::Solved {
-            index: 0,
-            placed: Placed::AfterRemote { lost_s: 0.025 },
-        });
+        let fallback = cost_of(0, Ran::Solved(Placed::AfterRemote { lost_s: 0.025 }));
         assert!(close(fallback, 10.0 + t(0.031) + 5.0), "{fallback}");
         // The same request without a fallback (strict remote): the held [1, 1] was applied.
-        let held = cost_of(Ran::Held {
-            omega_d: [1.0, 1.0],
-            time_s: 0.025,
-            remote: true,
-        });
+        let held = cost_of(
+            1,
+            Ran::Held {
+                omega_d: [1.0, 1.0],
+                time_s: 0.025,
+                remote: true,
+            },
+        );
         assert!(close(held, 10.0 * 4.0 + t(0.025) + 5.0), "{held}");
         // A late onboard solve: the held input after the whole solve, J_ext past T_ext.
-        let late = cost_of(Ran::Held {
-            omega_d: [3.0, 1.0],
-            time_s: 0.05,
-            remote: false,
-        });
+        let late = cost_of(
+            1,
+            Ran::Held {
+                omega_d: [3.0, 1.0],
+                time_s: 0.05,
+                remote: false,
+            },
+        );
         assert!(close(late, t(0.05) + 5.0), "{late}");
         let r = &o.report;
         assert_eq!((r.scored_fallbacks, r.scored_held, r.steps), (1, 2, 3));

@@ -24,8 +24,8 @@
 //! horizon took does not make a long solve look as if it fits onboard.
 //!
 //! With `audit = true` an oracle also solves every candidate each period and scores the
-//! choice once the core reports how it ran ([`Policy::settle`]); with `apply = "oracle"` the oracle's choice is the one applied (an upper bound on
-//! what better predictions could give).
+//! choice once the core reports how it ran ([`Policy::settle`]); with `apply = "oracle"` the
+//! oracle's choice is the one applied (an upper bound on what better predictions could give).
 //!
 //! The allocator crate counts horizons as `u16`; they become [`Horizon`]s here, once, when
 //! the model is loaded.
@@ -35,9 +35,9 @@ use atoc_allocator::model_file::{AllocatorModel, Predictor};
 use atoc_allocator::select::{Candidate, SelectionWeights, select_into};
 use atoc_protocol::{Horizon, HorizonPrediction};
 
-use super::audit::{Oracle, Ran};
+use super::audit::Oracle;
 use super::builtin::invalid_model;
-use super::choice::{self, Choice, Outcome, Placed, Policy, PolicyContext};
+use super::choice::{Choice, Outcome, Placed, Policy, PolicyContext, Ran};
 use super::report::AllocatorReport;
 use crate::config::{AgentConfig, AllocatorApply, AllocatorConfig, PlacementMode};
 use crate::error::ConfigError;
@@ -119,7 +119,7 @@ impl AllocatorPolicy {
         let k = horizons.len();
         let apply_oracle = a.apply == AllocatorApply::Oracle;
         let oracle = if a.audit || apply_oracle {
-            Some(Oracle::new(cfg, k, apply_oracle)?)
+            Some(Oracle::new(cfg, &horizons, apply_oracle)?)
         } else {
             None
         };
@@ -237,7 +237,7 @@ impl Policy for AllocatorPolicy {
         let mut external = self.external[pick];
         self.pending = None;
         if let Some(o) = self.oracle.as_mut()
-            && o.solve_all(ctx, &self.horizons, link_s, self.cpu_factor)
+            && o.solve_all(ctx, link_s, self.cpu_factor)
         {
             self.pending = Some(Pending {
                 pick,
@@ -284,42 +284,26 @@ impl Policy for AllocatorPolicy {
         let (Some(p), Some(o)) = (self.pending.take(), self.oracle.as_mut()) else {
             return;
         };
-        let as_planned = Ran::Solved {
-            index: p.pick,
-            placed: if p.remote {
-                Placed::Node
-            } else {
-                Placed::Onboard
-            },
-        };
-        let ran = if self.apply_oracle {
-            as_planned
+        let as_planned = Ran::Solved(if p.remote {
+            Placed::Node
         } else {
-            match outcome.ran {
-                choice::Ran::Solved(placed) => {
-                    match self.horizons.iter().position(|&h| h == outcome.horizon) {
-                        Some(index) => Ran::Solved { index, placed },
-                        None => {
-                            tracing::debug!(horizon = %outcome.horizon, "not a candidate: scored as chosen");
-                            as_planned
-                        }
-                    }
+            Placed::Onboard
+        });
+        let (applied, ran) = if self.apply_oracle {
+            (p.pick, as_planned)
+        } else {
+            match self.horizons.iter().position(|&h| h == outcome.horizon) {
+                Some(i) => (i, outcome.ran),
+                None => {
+                    tracing::debug!(horizon = %outcome.horizon, "not a candidate: scored as planned");
+                    (p.pick, as_planned)
                 }
-                choice::Ran::Held {
-                    omega_d,
-                    time_s,
-                    remote,
-                } => Ran::Held {
-                    omega_d,
-                    time_s,
-                    remote,
-                },
             }
         };
         o.score(
-            &self.horizons,
             &self.predicted,
             p.pick,
+            applied,
             &ran,
             &self.weights,
             p.remote_available,
@@ -328,7 +312,7 @@ impl Policy for AllocatorPolicy {
 
     fn allocator_report(&self) -> Option<AllocatorReport> {
         let mut r = self.report.clone();
-        r.audit = self.oracle.as_ref().map(|o| o.report(&self.horizons));
+        r.audit = self.oracle.as_ref().map(Oracle::report);
         Some(r)
     }
 }
