@@ -315,14 +315,7 @@ impl AgentCore {
                 self.tally.report.remote_paused += 1;
                 // Kept onboard, it takes the horizon a fallback would: one sent away because it
                 // does not fit onboard would be stopped by its budget far from converged.
-                let delays = &self.delays;
-                let fits = budget::fallback_horizon(
-                    &self.cfg,
-                    horizon,
-                    self.policy.horizons(),
-                    0.0,
-                    |h| delays.expected_onboard_s(h),
-                );
+                let fits = self.onboard_horizon(horizon, 0.0);
                 if fits != horizon {
                     self.tally.report.paused_shortened += 1;
                     horizon = fits;
@@ -359,6 +352,14 @@ impl AgentCore {
                 warm_start,
                 request_id,
             }),
+        })
+    }
+
+    /// The horizon a planned remote solve of `planned` runs at onboard, after `lost_s` spent
+    /// on the request ([`budget::fallback_horizon`] with the running onboard estimates).
+    fn onboard_horizon(&self, planned: Horizon, lost_s: f64) -> Horizon {
+        budget::fallback_horizon(&self.cfg, planned, self.policy.horizons(), lost_s, |h| {
+            self.delays.expected_onboard_s(h)
         })
     }
 
@@ -450,10 +451,7 @@ impl AgentCore {
             PlacementMode::RemoteWithFallback if solution.is_none() => {
                 fallback = true;
                 self.tally.counters.fallback_onboard += 1;
-                let delays = &self.delays;
-                n = budget::fallback_horizon(&self.cfg, n, self.policy.horizons(), lost_s, |h| {
-                    delays.expected_onboard_s(h)
-                });
+                n = self.onboard_horizon(n, lost_s);
                 if n != plan.horizon {
                     self.tally.report.fallback_shortened += 1;
                 }

@@ -210,13 +210,13 @@ impl Oracle {
                 time_s,
                 remote,
             } => {
-                // The wait before a request's fallback is priced as after a remote attempt.
-                let (t, placed) = if remote {
-                    (0.0, Placed::AfterRemote { lost_s: time_s })
+                // After a request, the whole period's time is the wait plus the request.
+                let placed = if remote {
+                    Placed::AfterRemote { lost_s: 0.0 }
                 } else {
-                    (time_s, Placed::Onboard)
+                    Placed::Onboard
                 };
-                let c = Candidate::onboard(0, omega_d, t);
+                let c = Candidate::onboard(0, omega_d, time_s);
                 c.input_term(u_ref, weights) + price_as_placed(&c, weights, placed)
             }
         })

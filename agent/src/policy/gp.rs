@@ -289,16 +289,13 @@ impl Policy for AllocatorPolicy {
         } else {
             Placed::Onboard
         });
-        let (applied, ran) = if self.apply_oracle {
-            (p.pick, as_planned)
-        } else {
-            match self.horizons.iter().position(|&h| h == outcome.horizon) {
-                Some(i) => (i, outcome.ran),
-                None => {
-                    tracing::debug!(horizon = %outcome.horizon, "not a candidate: scored as planned");
-                    (p.pick, as_planned)
-                }
-            }
+        // The core applies only the policy's horizons (a fallback picks among them).
+        let ran_as = (!self.apply_oracle)
+            .then(|| self.horizons.iter().position(|&h| h == outcome.horizon))
+            .flatten();
+        let (applied, ran) = match ran_as {
+            Some(i) => (i, outcome.ran),
+            None => (p.pick, as_planned),
         };
         o.score(
             &self.predicted,
