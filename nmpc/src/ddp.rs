@@ -14,7 +14,7 @@ use crate::config::{HessianMode, NmpcConfig};
 use crate::discrete::{Discretization, NodeVal, StageLin};
 use crate::problem::{Problem, StateQuad, Vec9, projected_gradient_inf};
 use crate::riccati::{Pattern, S9, StageQ, add_curvature_from, curvature};
-use crate::starts::{MULTI_STARTS, fill as fill_start};
+use crate::starts::{MULTI_STARTS, extend_held, fill as fill_start};
 use crate::status::{ExitReason, SolveStatus, StartKind};
 
 /// Accept a step when the actual decrease is at least this fraction of the model's.
@@ -249,63 +249,89 @@ impl Workspace {
         }
     }
 
-    /// Multi-start (crate docs, [`crate::starts`]). The thesis's start (the first of
-    /// [`MULTI_STARTS`]) is run to the end first, exactly as a [`crate::WarmStart::Cold`]
-    /// solve; every other start then descends for at most `probe` iterations, and the
-    /// `finalists` of them lowest after their probe are run to the end. The lowest final
-    /// cost wins, so the result is never above the single cold start's (nor above any
-    /// start's probe: every accepted step decreases the cost). When the budget runs out the
-    /// best iterate so far is returned.
+    /// Multi-start (crate docs, [`crate::starts`]). Every start of [`MULTI_STARTS`]
+    /// descends for at most `probe` iterations on the probe horizon's problem (`probe_ws`,
+    /// the first [`crate::starts::probe_horizon`] stages; `None` when that is this horizon),
+    /// the `finalists` lowest after their probe are extended to this horizon (their last
+    /// input held, [`crate::starts::extend_held`]) and run to the end, and the lowest final
+    /// cost wins. When the budget runs out the best iterate so far is returned.
     pub fn run_multistart(
         &mut self,
+        mut probe_ws: Option<&mut Workspace>,
         cfg: &NmpcConfig,
         meter: &mut Meter<'_>,
         probe: u32,
         finalists: usize,
     ) -> SolveStatus {
         let n2 = 2 * self.prob.horizon;
-        let mut probed: [Option<(SolveStatus, bool)>; MULTI_STARTS.len()] =
-            [None; MULTI_STARTS.len()];
-        let mut stopped = false;
+        let mut probe_cost = [f64::INFINITY; MULTI_STARTS.len()];
+        // Converged on this horizon already (possible only without a shorter probe).
+        let mut done: [Option<SolveStatus>; MULTI_STARTS.len()] = [None; MULTI_STARTS.len()];
+        let mut stopped = None;
         for (i, &kind) in MULTI_STARTS.iter().enumerate() {
-            fill_start(kind, &self.prob, &mut self.u);
             meter.restart_pace();
-            let mut st = self.run(cfg, meter, (i > 0).then_some(probe));
-            st.start = kind;
-            self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
-            let open = self.probe_capped;
-            probed[i] = Some((st, open));
-            if !open && !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
+            let (st, capped) = match probe_ws.as_deref_mut() {
+                Some(p) => {
+                    fill_start(kind, &p.prob, &mut p.u);
+                    let st = p.run(cfg, meter, Some(probe));
+                    extend_held(&p.u, &mut self.probe_u[i * n2..(i + 1) * n2]);
+                    (st, p.probe_capped)
+                }
+                None => {
+                    fill_start(kind, &self.prob, &mut self.u);
+                    let st = self.run(cfg, meter, Some(probe));
+                    self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
+                    if !self.probe_capped {
+                        done[i] = Some(SolveStatus { start: kind, ..st });
+                    }
+                    (st, self.probe_capped)
+                }
+            };
+            probe_cost[i] = st.cost;
+            if !capped && !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
                 // The meter stopped it: no time or iterations left for other starts.
-                stopped = true;
+                stopped = Some(st.exit);
                 break;
             }
         }
         // Starts by probe cost, lowest first (ties: the earlier start).
         let mut order: [usize; MULTI_STARTS.len()] = std::array::from_fn(|k| k);
-        let key = |i: &usize| probed[*i].map_or(f64::INFINITY, |p| p.0.cost);
-        order[1..].sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.cmp(b)));
+        order.sort_by(|a, b| probe_cost[*a].total_cmp(&probe_cost[*b]).then(a.cmp(b)));
         let mut best: Option<(usize, SolveStatus)> = None;
-        for &i in order.iter().take(1 + finalists) {
-            let Some((mut st, open)) = probed[i] else {
-                continue;
-            };
-            if open && !stopped {
-                self.u.copy_from_slice(&self.probe_u[i * n2..(i + 1) * n2]);
-                meter.restart_pace();
-                let start = st.start;
-                st = self.run(cfg, meter, None);
-                st.start = start;
-                self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
-                if !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
-                    stopped = true;
-                }
+        for &i in order.iter().take(finalists.max(1)) {
+            if probe_cost[i].is_infinite() {
+                break; // not probed: the meter stopped first
             }
+            self.u.copy_from_slice(&self.probe_u[i * n2..(i + 1) * n2]);
+            let st = match (done[i], stopped) {
+                (Some(st), _) => st,
+                (None, Some(why)) => {
+                    // Out of budget: the iterate as it is, at this horizon's cost.
+                    let st = self.run(cfg, meter, Some(0));
+                    SolveStatus { exit: why, ..st }
+                }
+                (None, None) => {
+                    meter.restart_pace();
+                    let st = self.run(cfg, meter, None);
+                    if !matches!(st.exit, ExitReason::Converged | ExitReason::NoProgress) {
+                        stopped = Some(st.exit);
+                    }
+                    st
+                }
+            };
+            self.probe_u[i * n2..(i + 1) * n2].copy_from_slice(&self.u);
+            let st = SolveStatus {
+                start: MULTI_STARTS[i],
+                ..st
+            };
             if best.is_none_or(|b| st.cost < b.1.cost) {
                 best = Some((i, st));
             }
+            if stopped.is_some() && done[i].is_none() {
+                break; // one evaluation at this horizon once the budget is gone
+            }
         }
-        let (i, mut st) = best.expect("at least one start");
+        let (i, mut st) = best.expect("the first start is always probed");
         self.u.copy_from_slice(&self.probe_u[i * n2..(i + 1) * n2]);
         st.iterations = meter.iterations;
         st

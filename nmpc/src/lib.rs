@@ -87,6 +87,11 @@
 //! [`shift_warm_start`] of the previous solution), projected onto the bounds.
 //! Note that on targets ahead of the robot the cold start is often already a KKT point
 //! (full speed ahead is a local minimum), so a cold solve may return after zero iterations.
+//! [`WarmStart::MultiStart`] is the cold solve the services use: the five starts of
+//! [`starts::MULTI_STARTS`] each descend [`MULTI_START_PROBE`] iterations on the first
+//! `M = round(3N/5)` stages (the prefix problem, [`starts::probe_horizon`]), the
+//! [`MULTI_START_FINALISTS`] lowest are extended to N stages (last input held) and solved
+//! to convergence, and the lowest final cost wins.
 //!
 //! **Budgets**: `max_iterations` and `max_time_s` (read from the `Clock` once per
 //! iteration). **Workspaces** are allocated on the first solve at a horizon and reused

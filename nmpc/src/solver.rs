@@ -20,17 +20,18 @@ pub enum WarmStart<'a> {
     /// A given sequence of 2N inputs (e.g. [`crate::warm::shift_warm_start`] of the previous
     /// solution); values outside the bounds are projected onto them.
     Sequence(&'a [f64]),
-    /// A cold solve from several starts ([`crate::starts::MULTI_STARTS`]): the thesis's
-    /// start is solved as [`WarmStart::Cold`] would, the others descend a few iterations
-    /// ([`MULTI_START_PROBE`]) and the best [`MULTI_START_FINALISTS`] are finished; the
-    /// lowest cost wins, so it is never above `Cold`'s. The status names the winner.
+    /// A cold solve from several starts ([`crate::starts::MULTI_STARTS`]): each descends a
+    /// few iterations ([`MULTI_START_PROBE`]) on the first three fifths of the horizon
+    /// ([`crate::starts::probe_horizon`]), the best [`MULTI_START_FINALISTS`] are extended
+    /// to the whole horizon and finished, and the lowest cost wins. The status names the
+    /// winner.
     MultiStart,
 }
 
-/// Iterations each start of a [`WarmStart::MultiStart`] but the thesis's gets before the
-/// finalists are chosen (default of [`NmpcSolver::set_multistart`]).
+/// Iterations each start of a [`WarmStart::MultiStart`] gets on the probe horizon before
+/// the finalists are chosen (default of [`NmpcSolver::set_multistart`]).
 pub const MULTI_START_PROBE: u32 = 2;
-/// Starts of a [`WarmStart::MultiStart`] run to the end besides the thesis's (default).
+/// Starts of a [`WarmStart::MultiStart`] run to the end (default).
 pub const MULTI_START_FINALISTS: usize = 2;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -74,16 +75,17 @@ impl NmpcSolver {
     }
 
     /// A [`WarmStart::MultiStart`]'s probe iterations per start and the number of
-    /// finalists run to the end besides the thesis's start (0..=4).
+    /// finalists run to the end (1..=5).
     pub fn set_multistart(&mut self, probe: u32, finalists: usize) {
-        self.multistart = (probe, finalists.min(crate::starts::MULTI_STARTS.len() - 1));
+        self.multistart = (probe, finalists.clamp(1, crate::starts::MULTI_STARTS.len()));
     }
 
     pub fn config(&self) -> &NmpcConfig {
         &self.config
     }
 
-    /// Backward and forward passes of the last solve at `horizon` (diagnostics).
+    /// Backward and forward passes of the last solve at `horizon` (diagnostics; a
+    /// multi-start's probes also leave theirs in the probe horizon's workspace).
     pub fn last_passes(&self, horizon: usize) -> Option<(u32, u32)> {
         self.workspaces
             .get(horizon)?
@@ -208,11 +210,27 @@ impl NmpcSolver {
         let t0 = clock.now_s();
         let cfg = self.config;
         let disc = &self.disc;
-        let ws = self.workspaces[horizon]
-            .get_or_insert_with(|| Box::new(Workspace::new(disc.clone(), &cfg, horizon)));
+        let probe_h = match warm {
+            WarmStart::MultiStart => crate::starts::probe_horizon(horizon),
+            _ => horizon,
+        };
+        for h in [probe_h, horizon] {
+            self.workspaces[h]
+                .get_or_insert_with(|| Box::new(Workspace::new(disc.clone(), &cfg, h)));
+        }
+        // The probe's workspace is a shorter horizon's (its own once that one solves).
+        let (shorter, rest) = self.workspaces.split_at_mut(horizon);
+        let ws = rest[0].as_deref_mut().expect("made above");
+        let mut probe_ws =
+            (probe_h < horizon).then(|| shorter[probe_h].as_deref_mut().expect("made above"));
         ws.prob.set_instance(state, target);
         ws.backward_passes = 0;
         ws.forward_passes = 0;
+        if let Some(p) = probe_ws.as_deref_mut() {
+            p.prob.set_instance(state, target);
+            p.backward_passes = 0;
+            p.forward_passes = 0;
+        }
         let mut meter = Meter::new(&cfg, budget, clock, t0);
         let mut status = match warm {
             WarmStart::Cold => {
@@ -229,7 +247,13 @@ impl NmpcSolver {
             }
             WarmStart::MultiStart => {
                 let (probe, finalists) = self.multistart;
-                ws.run_multistart(&cfg, &mut meter, probe, finalists)
+                let st =
+                    ws.run_multistart(probe_ws.as_deref_mut(), &cfg, &mut meter, probe, finalists);
+                if let Some(p) = probe_ws {
+                    ws.backward_passes += p.backward_passes;
+                    ws.forward_passes += p.forward_passes;
+                }
+                st
             }
         };
         out.copy_from_slice(&ws.u);

@@ -7,6 +7,9 @@
 //! lower) are the ones a reference solver is usually compared from; the two pursuit starts
 //! are geometric guesses: a kinematic unicycle that turns its front (or its back) toward the
 //! predicted target and drives at it, then matches the target's heading and speed.
+//!
+//! Every start is probed on the first [`probe_horizon`] stages only; the best of them are
+//! then extended to the whole horizon ([`extend_held`]) and finished.
 
 use std::f64::consts::PI;
 
@@ -21,6 +24,27 @@ pub const MULTI_STARTS: [StartKind; 5] = [
     StartKind::TurnForward,
     StartKind::TurnBackward,
 ];
+
+/// The probe horizon of a multi-start at horizon `n`: `round(3n/5)`, at least 1. The starts
+/// are compared on the first three fifths of the horizon, where the turn and the approach
+/// are decided; on the suites of `atoc bench nmpc` (docs/bench-nmpc.md) this picks the
+/// finalists better than a probe on the whole horizon, and each probe costs 3/5 as much.
+pub fn probe_horizon(n: usize) -> usize {
+    ((3 * n + 2) / 5).max(1)
+}
+
+/// Writes the `m`-stage sequence `short` (2m values) into `out` (2N values, N ≥ m), holding
+/// its last input over the stages it does not cover.
+pub fn extend_held(short: &[f64], out: &mut [f64]) {
+    let m = short.len();
+    out[..m].copy_from_slice(short);
+    if m >= 2 {
+        let last = [short[m - 2], short[m - 1]];
+        for pair in out[m..].chunks_exact_mut(2) {
+            pair.copy_from_slice(&last);
+        }
+    }
+}
 
 /// Time constant of the pursuit's turn toward the bearing [s]: about 5 periods.
 const TURN_S: f64 = 0.2;
@@ -106,6 +130,32 @@ fn pursuit(p: &Problem, backward: bool, u: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_probe_horizon_is_three_fifths_of_the_horizon() {
+        assert_eq!(probe_horizon(100), 60);
+        assert_eq!(probe_horizon(30), 18);
+        assert_eq!(probe_horizon(1), 1);
+        assert_eq!(probe_horizon(2), 1);
+        for n in 1..=300 {
+            let m = probe_horizon(n);
+            assert!((1..=n).contains(&m));
+            assert!(
+                (m as f64 - 0.6 * n as f64).abs() <= 0.5 || m == 1,
+                "{n} {m}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_short_sequence_is_extended_by_holding_its_last_input() {
+        let mut out = [9.0; 8];
+        extend_held(&[1.0, 2.0, 3.0, 4.0], &mut out);
+        assert_eq!(out, [1.0, 2.0, 3.0, 4.0, 3.0, 4.0, 3.0, 4.0]);
+        let mut same = [0.0; 4];
+        extend_held(&[5.0, 6.0, 7.0, 8.0], &mut same);
+        assert_eq!(same, [5.0, 6.0, 7.0, 8.0]);
+    }
 
     #[test]
     fn wraps() {

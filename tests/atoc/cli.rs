@@ -247,8 +247,14 @@ fn bench_json_lines_have_the_documented_fields() {
         assert!(no_worse(r) <= 3, "{r}");
         assert!(num(r, "p50_ms") <= num(r, "p99_ms") && num(r, "p99_ms") <= num(r, "max_ms"));
     }
-    // The multi-start keeps the thesis start's result when it is the best: never worse.
-    assert!(no_worse(&suite[1]) >= no_worse(&suite[0]), "{suite:?}");
+    // The multi-start names a winning start for each instance.
+    let won: u64 = suite[1]["winners"]
+        .as_array()
+        .expect("the multi row lists its winners")
+        .iter()
+        .map(|w| w[1].as_u64().unwrap())
+        .sum();
+    assert_eq!(won, 3, "{suite:?}");
     assert_eq!(no_worse(&suite[2]), 3, "the reference is its own best");
     // ours and panoc, cold and warm.
     assert_eq!(rows.len(), 4, "{rows:?}");

@@ -1,10 +1,11 @@
-//! The multi-start cold solve: never worse than a single start, reports its winner, honours
+//! The multi-start cold solve: better than a single start, reports its winner, honours
 //! per-solve budgets, allocates nothing after the first solve.
 
 use crate::common::*;
 use atoc_nmpc::{
     Budget, Clock, CostFunction, DdrModel, ExitReason, MULTI_START_PROBE, NmpcConfig, NmpcSolver,
-    NoClock, StartKind, WarmStart, starts::MULTI_STARTS,
+    NoClock, StartKind, WarmStart,
+    starts::{MULTI_STARTS, extend_held, probe_horizon},
 };
 
 fn solver(cfg: NmpcConfig) -> NmpcSolver {
@@ -12,6 +13,8 @@ fn solver(cfg: NmpcConfig) -> NmpcSolver {
 }
 
 const N: usize = 60;
+/// The cold-start suite's horizon (`atoc bench nmpc`).
+const SUITE_N: usize = 100;
 
 fn big() -> NmpcConfig {
     NmpcConfig {
@@ -20,43 +23,54 @@ fn big() -> NmpcConfig {
     }
 }
 
-/// Over seeded suite instances: the multi-start's cost is never above the thesis's single
-/// cold start solved alone (it is one of the multi-start's finalists), its inputs are within
-/// the bounds and its reported cost is their cost (independent evaluation); on some
-/// instances it is strictly lower (the extra starts matter).
+/// Over seeded suite instances: the multi-start's reported cost is its inputs' cost
+/// (independent evaluation) and its inputs are within the bounds. It no longer finishes the
+/// thesis's start by construction (every start is probed on the shorter horizon), so it is
+/// compared with the single cold start as a method: lower on some instances, higher on few,
+/// and lower in total. At the suite's horizon: at N = 60 the single start is in the best
+/// basin on nearly all of these instances.
 #[test]
-fn multistart_is_never_worse_than_the_single_cold_start() {
+fn multistart_beats_the_single_cold_start_where_the_start_matters() {
     let cfg = big();
     let mut s = solver(cfg);
     let mut r = rng(2026);
-    let mut strictly_better = 0;
-    for case in 0..24 {
+    let cases = 40;
+    let (mut better, mut worse) = (0, 0);
+    let (mut sum_multi, mut sum_single) = (0.0, 0.0);
+    for case in 0..cases {
         let (x, t) = cold_suite_instance(&mut r);
-        let multi = s.solve(&x, &t, N, WarmStart::MultiStart, &NoClock).unwrap();
-        let mut cf = CostFunction::new(&DdrModel::thesis(), &cfg, N, &x, &t).unwrap();
+        let multi = s
+            .solve(&x, &t, SUITE_N, WarmStart::MultiStart, &NoClock)
+            .unwrap();
+        let mut cf = CostFunction::new(&DdrModel::thesis(), &cfg, SUITE_N, &x, &t).unwrap();
         let j = cf.cost(&multi.inputs);
         assert!(
             (j - multi.status.cost).abs() <= 1e-12 * (1.0 + j),
             "case {case}"
         );
         assert!(multi.inputs.iter().all(|u| (-10.0..=10.0).contains(u)));
-        let single = s.solve(&x, &t, N, WarmStart::Cold, &NoClock).unwrap();
+        let single = s.solve(&x, &t, SUITE_N, WarmStart::Cold, &NoClock).unwrap();
         let (m, c) = (multi.status.cost, single.status.cost);
-        assert!(
-            m <= c,
-            "case {case}: multi-start {m} above the cold start {c}"
-        );
+        sum_multi += m;
+        sum_single += c;
         if m < c * (1.0 - 1e-6) {
-            strictly_better += 1;
-            assert_ne!(multi.status.start, StartKind::Upper);
+            better += 1;
+        } else if m > c * (1.0 + 1e-6) {
+            worse += 1;
         }
     }
-    assert!(strictly_better > 0);
+    assert!(
+        better > 2 * worse,
+        "better on {better}, worse on {worse} of {cases}"
+    );
+    assert!(worse * 8 <= cases, "worse on {worse} of {cases}");
+    assert!(sum_multi < sum_single, "{sum_multi} vs {sum_single}");
 }
 
-/// The winner and cost the status reports, recomputed from single solves: the cold start to
-/// the end, every other start for the probe's iterations, the best two of those finished
-/// from their probe iterate; the lowest final cost wins (bit for bit the same solves).
+/// The winner and cost the status reports, recomputed from single solves: every start for
+/// the probe's iterations on the probe horizon, the best two of those extended to the
+/// horizon (last input held) and finished; the lowest final cost wins (bit for bit the
+/// same solves).
 #[test]
 fn the_status_names_the_winning_start() {
     let mut s = solver(big());
@@ -64,37 +78,38 @@ fn the_status_names_the_winning_start() {
         max_iterations: MULTI_START_PROBE,
         ..NmpcConfig::default()
     });
+    let m = probe_horizon(N);
+    assert!(m < N);
     let mut r = rng(7);
-    let mut start = vec![0.0; 2 * N];
+    let mut start = vec![0.0; 2 * m];
+    let mut long = vec![0.0; 2 * N];
     let mut winners = std::collections::BTreeSet::new();
     for _ in 0..12 {
         let (x, t) = cold_suite_instance(&mut r);
         let multi = s.solve(&x, &t, N, WarmStart::MultiStart, &NoClock).unwrap();
-        let cold = s.solve(&x, &t, N, WarmStart::Cold, &NoClock).unwrap();
         let mut probed = Vec::new();
-        for kind in &MULTI_STARTS[1..] {
-            probe.start_sequence(*kind, &x, &t, N, &mut start).unwrap();
+        for kind in &MULTI_STARTS {
+            probe.start_sequence(*kind, &x, &t, m, &mut start).unwrap();
             let p = probe
-                .solve(&x, &t, N, WarmStart::Sequence(&start), &NoClock)
+                .solve(&x, &t, m, WarmStart::Sequence(&start), &NoClock)
                 .unwrap();
             probed.push((*kind, p));
         }
+        // Stable: ties keep the earlier start.
         probed.sort_by(|a, b| a.1.status.cost.total_cmp(&b.1.status.cost));
-        let mut best = (StartKind::Upper, cold.status.cost);
+        let mut best: Option<(StartKind, f64)> = None;
         for (kind, p) in probed.iter().take(atoc_nmpc::MULTI_START_FINALISTS) {
-            let cost = if p.status.exit == ExitReason::MaxIterations {
-                s.solve(&x, &t, N, WarmStart::Sequence(&p.inputs), &NoClock)
-                    .unwrap()
-                    .status
-                    .cost
-            } else {
-                p.status.cost
-            };
-            if cost < best.1 {
-                best = (*kind, cost);
+            extend_held(&p.inputs, &mut long);
+            let cost = s
+                .solve(&x, &t, N, WarmStart::Sequence(&long), &NoClock)
+                .unwrap()
+                .status
+                .cost;
+            if best.is_none_or(|b| cost < b.1) {
+                best = Some((*kind, cost));
             }
         }
-        assert_eq!((multi.status.start, multi.status.cost), best);
+        assert_eq!(Some((multi.status.start, multi.status.cost)), best);
         winners.insert(multi.status.start);
     }
     assert!(winners.len() >= 2, "one start always wins: {winners:?}");
