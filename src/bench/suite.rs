@@ -497,7 +497,8 @@ mod tests {
 
     /// Every stored reference is for the bench's problem (a change of the NMPC problem that
     /// invalidates them fails here, not silently by recomputing with IPOPT) and complete;
-    /// the default one is seed 1's 200 instances, the held-out one seed 2's 120.
+    /// the default one is seed 1's 200 instances, the held-out ones seed 2's 120 and seeds
+    /// 3 and 4's 60 each.
     #[test]
     fn the_stored_references_fit_the_benchs_problem() {
         let dir = default_reference_file().parent().unwrap().to_path_buf();
@@ -522,7 +523,7 @@ mod tests {
             seeds.push((r.seed, r.count));
         }
         seeds.sort();
-        assert_eq!(seeds, [(1, 200), (2, 120)]);
+        assert_eq!(seeds, [(1, 200), (2, 120), (3, 60), (4, 60)]);
     }
 
     #[test]
