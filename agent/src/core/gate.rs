@@ -3,6 +3,10 @@
 //! not come back in time (no reply, late, query error), or while the running remote delay
 //! estimate exceeds the deadline, planned remote solves run onboard instead; one probe request
 //! goes out every `remote_probe_s` (simulated time), and a probe back in time resumes them.
+//! A remote choice the policy made as a probe of its own ([`crate::policy::Choice::probe`]:
+//! priced at the modeled transport to re-measure a slow link) is the probe of the period
+//! it comes in, and the next is `remote_probe_s` after it: one probe schedule, not two timers
+//! on the same period that can fall apart (a policy probe the gate kept onboard at N_max).
 //! `remote_pause_after = 0` turns the gate off (every planned remote solve is asked).
 
 use atoc_control::time::s_to_ns;
@@ -38,8 +42,14 @@ impl RemoteGate {
     }
 
     /// At tick `t_ns`, with the running remote delay estimate `expected_s` against the
-    /// deadline.
-    pub fn check(&mut self, t_ns: u64, expected_s: f64, deadline_s: f64) -> Gate {
+    /// deadline; `policy_probe`: the remote choice is the policy's probe (module docs).
+    pub fn check(
+        &mut self,
+        t_ns: u64,
+        expected_s: f64,
+        deadline_s: f64,
+        policy_probe: bool,
+    ) -> Gate {
         if self.pause_after == 0 {
             return Gate::Open;
         }
@@ -50,7 +60,7 @@ impl RemoteGate {
             return Gate::Open;
         }
         let next = *self.next_probe_ns.get_or_insert(t_ns + self.probe_ns);
-        if t_ns >= next {
+        if policy_probe || t_ns >= next {
             self.next_probe_ns = Some(t_ns + self.probe_ns);
             Gate::Probe
         } else {

@@ -309,7 +309,8 @@ impl AgentCore {
         let mut remote_paused = false;
         if placement == PlacementMode::RemoteWithFallback && live_nodes > 0 {
             let expected_s = self.delays.remote_mean_s(horizon);
-            if self.gate.check(t_k, expected_s, self.cfg.remote_deadline_s) == Gate::Paused {
+            let deadline_s = self.cfg.remote_deadline_s;
+            if self.gate.check(t_k, expected_s, deadline_s, choice.probe) == Gate::Paused {
                 placement = PlacementMode::Onboard;
                 remote_paused = true;
                 self.tally.report.remote_paused += 1;

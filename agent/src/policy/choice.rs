@@ -40,6 +40,10 @@ pub struct Choice {
     pub predicted_time_s: Option<f64>,
     /// Per-candidate predictions, reported in the decision (empty without a model).
     pub predictions: Vec<HorizonPrediction>,
+    /// A remote choice priced at the modeled transport instead of the measured one, to see
+    /// whether a slow link recovered (a probe): the core's gate lets it go while paused
+    /// (`core::gate`).
+    pub probe: bool,
 }
 
 /// How the core carried out a period's choice, once it is known ([`Policy::settle`]).

@@ -30,6 +30,7 @@ impl Policy for FixedPolicy {
             placement: self.placement,
             predicted_time_s: None,
             predictions: Vec::new(),
+            probe: false,
         }
     }
 

@@ -159,19 +159,22 @@ impl AllocatorPolicy {
     /// down by a factor (1 − α) each, and once it sits just under `T_ext`, link plus the
     /// node's solve is still over budget (or too dear to be chosen) and no request would ever
     /// refresh it.
-    fn link_s(&self, ctx: &PolicyContext<'_>) -> Option<f64> {
+    /// The second value says whether it is the probe's prior.
+    fn link_s(&self, ctx: &PolicyContext<'_>) -> (Option<f64>, bool) {
         if ctx.live_nodes == 0 {
-            return None;
+            return (None, false);
         }
-        let link = ctx.delays.best_link_s()?;
+        let Some(link) = ctx.delays.best_link_s() else {
+            return (None, false);
+        };
         let prior = ctx.delays.link_prior_s();
         let due = self
             .last_remote_ns
             .is_none_or(|t| ctx.stamp_ns.saturating_sub(t) >= self.probe_ns);
         if due && link > prior {
-            return Some(prior);
+            return (Some(prior), true);
         }
-        Some(link)
+        (Some(link), false)
     }
 
     fn fallback(&mut self) -> Choice {
@@ -181,6 +184,7 @@ impl AllocatorPolicy {
             placement: PlacementMode::Onboard,
             predicted_time_s: None,
             predictions: Vec::new(),
+            probe: false,
         }
     }
 }
@@ -208,7 +212,7 @@ impl Policy for AllocatorPolicy {
             }
         }
         let remote = ctx.live_nodes > 0;
-        let link_s = self.link_s(ctx);
+        let (link_s, probing) = self.link_s(ctx);
         set_remote_times(&mut self.predicted, link_s, self.cpu_factor);
         let Ok(mut pick) = select_into(
             &self.predicted,
@@ -275,6 +279,7 @@ impl Policy for AllocatorPolicy {
             },
             predicted_time_s: Some(self.predicted[pick].time_s),
             predictions,
+            probe: probing && external && remote,
         }
     }
 

@@ -408,6 +408,7 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
     let fast = at(&mut policy, &delays, 0.0);
     assert_eq!(fast.horizon.get(), 20);
     assert_eq!(fast.placement, PlacementMode::RemoteWithFallback);
+    assert!(!fast.probe, "priced at the measured link");
     // The link slows to 10 ms (measured): nothing remote fits; the best onboard horizon.
     for _ in 0..30 {
         delays.record_link(&node, 0.01);
@@ -418,6 +419,8 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
     // A second after the last remote choice, one probe is priced at the modeled transport.
     let probe = at(&mut policy, &delays, 1.2);
     assert_eq!(probe.placement, PlacementMode::RemoteWithFallback);
+    assert!(probe.probe, "marked, so the core's gate lets it go");
+    assert!(!slow.probe);
     let after = at(&mut policy, &delays, 1.24);
     assert_eq!(
         after.placement,
@@ -435,6 +438,7 @@ fn placement_follows_the_measured_link_and_probes_it_again() {
     assert_eq!(stale.placement, PlacementMode::Onboard);
     let probe = at(&mut policy, &delays, 2.2);
     assert_eq!(probe.placement, PlacementMode::RemoteWithFallback);
+    assert!(probe.probe && !stale.probe && !after.probe);
     let r = policy.allocator_report().unwrap();
     let twenty = Horizon::new(20).unwrap();
     assert_eq!(r.remote_choices.get(&twenty), Some(&3));

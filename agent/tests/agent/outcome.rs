@@ -19,11 +19,15 @@ struct Recording {
     inner: FixedPolicy,
     horizons: Vec<Horizon>,
     outcomes: Arc<Mutex<Vec<Outcome>>>,
+    /// Every choice after the first is marked as the policy's probe.
+    probes: bool,
 }
 
 impl Policy for Recording {
     fn decide(&mut self, ctx: &PolicyContext<'_>) -> Choice {
-        self.inner.decide(ctx)
+        let mut c = self.inner.decide(ctx);
+        c.probe = self.probes && ctx.step > 0;
+        c
     }
     fn horizons(&self) -> &[Horizon] {
         &self.horizons
@@ -38,6 +42,14 @@ fn recording(cfg: AgentConfig) -> (AgentCore, Arc<Mutex<Vec<Outcome>>>) {
 }
 
 fn recording_among(cfg: AgentConfig, shorter: &[u16]) -> (AgentCore, Arc<Mutex<Vec<Outcome>>>) {
+    recording_with(cfg, shorter, false)
+}
+
+fn recording_with(
+    cfg: AgentConfig,
+    shorter: &[u16],
+    probes: bool,
+) -> (AgentCore, Arc<Mutex<Vec<Outcome>>>) {
     let outcomes = Arc::new(Mutex::new(Vec::new()));
     let inner = FixedPolicy::try_from(&cfg.policy).unwrap();
     let mut horizons: Vec<Horizon> = shorter.iter().map(|&h| Horizon::new(h).unwrap()).collect();
@@ -46,6 +58,7 @@ fn recording_among(cfg: AgentConfig, shorter: &[u16]) -> (AgentCore, Arc<Mutex<V
         inner,
         horizons,
         outcomes: outcomes.clone(),
+        probes,
     };
     (AgentCore::new(cfg, Box::new(policy)).unwrap(), outcomes)
 }
@@ -124,16 +137,23 @@ fn the_policy_is_told_how_each_choice_ran() {
     assert!(r.iter().chain(s.iter()).all(|o| o.horizon == n10));
 }
 
-/// A remote choice the gate keeps onboard (replies not back in time) runs at the horizon a
-/// fallback would: on a processor where the planned N = 100 takes several periods onboard,
-/// the largest candidate expected to fit.
-#[test]
-fn a_paused_remote_choice_runs_onboard_at_a_horizon_that_fits() {
+/// N = 100 on a processor where it takes several periods onboard; one request without a
+/// reply pauses remote requests, and the gate's own probe is 10 s away.
+fn paused_after_one_failure() -> AgentConfig {
     let mut cfg = config(PlacementMode::RemoteWithFallback, TimingMode::Modeled);
     cfg.policy.horizon = 100;
     cfg.cpu_factor = 200.0;
     cfg.remote_pause_after = 1;
     cfg.remote_probe_s = 10.0;
+    cfg
+}
+
+/// A remote choice the gate keeps onboard (replies not back in time) runs at the horizon a
+/// fallback would: on a processor where the planned N = 100 takes several periods onboard,
+/// the largest candidate expected to fit.
+#[test]
+fn a_paused_remote_choice_runs_onboard_at_a_horizon_that_fits() {
+    let cfg = paused_after_one_failure();
     // Before any onboard solve, N = 100 is expected not to fit a whole period there, N = 10
     // to fit what a fallback leaves.
     let d = DelayEstimator::new(&cfg);
@@ -162,4 +182,28 @@ fn a_paused_remote_choice_runs_onboard_at_a_horizon_that_fits() {
     // The fallback after the first request was shortened too, and both fit in the period.
     assert!(seen[0].horizon < Horizon::new(100).unwrap());
     assert_eq!(r.fallback_shortened, 1);
+}
+
+/// The same pause, but the second choice is the policy's probe: it goes out to the node
+/// (the gate does not keep it onboard), and its lost wait is priced as such.
+#[test]
+fn a_policy_probe_is_not_paused_by_the_gate() {
+    let (mut c, outcomes) = recording_with(paused_after_one_failure(), &[10], true);
+    let no_reply = |_| RemoteAttempt::NoReply {
+        node: id("n1"),
+        waited_s: 0.015,
+    };
+    step(&mut c, 0, 1, no_reply); // asked, no reply: the gate pauses
+    step(&mut c, 1, 1, no_reply); // the policy's probe: asked again
+    let r = c.report();
+    assert_eq!(r.remote_paused, 0);
+    assert_eq!(r.missed_deadlines, 0);
+    let seen = outcomes.lock().unwrap();
+    for o in seen.iter() {
+        assert!(
+            matches!(o.ran, Ran::Solved(Placed::AfterRemote { .. })),
+            "{o:?}"
+        );
+    }
+    assert_eq!(seen.len(), 2);
 }
