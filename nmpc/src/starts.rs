@@ -36,14 +36,7 @@ pub fn probe_horizon(n: usize) -> usize {
 /// Writes the `m`-stage sequence `short` (2m values) into `out` (2N values, N ≥ m), holding
 /// its last input over the stages it does not cover.
 pub fn extend_held(short: &[f64], out: &mut [f64]) {
-    let m = short.len();
-    out[..m].copy_from_slice(short);
-    if m >= 2 {
-        let last = [short[m - 2], short[m - 1]];
-        for pair in out[m..].chunks_exact_mut(2) {
-            pair.copy_from_slice(&last);
-        }
-    }
+    crate::warm::shifted(short, 0, out);
 }
 
 /// Time constant of the pursuit's turn toward the bearing [s]: about 5 periods.

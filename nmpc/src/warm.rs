@@ -6,13 +6,20 @@
 /// count stages of two inputs (a trailing odd value is ignored); an empty `prev` leaves
 /// `out` unchanged.
 pub fn shift_warm_start(prev: &[f64], out: &mut [f64]) {
+    shifted(prev, 1, out);
+}
+
+/// Stage `k` of `out` is stage `k + by` of `prev`, its last stage held past its end (the
+/// rules of [`shift_warm_start`]; `by = 0` extends a shorter sequence, as a multi-start's
+/// probe is extended to the whole horizon).
+pub(crate) fn shifted(prev: &[f64], by: usize, out: &mut [f64]) {
     let np = prev.len() / 2;
     let no = out.len() / 2;
     if np == 0 {
         return;
     }
     for k in 0..no {
-        let src = (k + 1).min(np - 1);
+        let src = (k + by).min(np - 1);
         out[2 * k] = prev[2 * src];
         out[2 * k + 1] = prev[2 * src + 1];
     }
