@@ -203,6 +203,12 @@ pub struct ProjectionConfig {
     pub max_gap_s: f64,
     /// UAV filter updates needed before a target estimate is flagged valid. Default 3.
     pub min_updates: u32,
+    /// The motion test (`camera::motion`): a stopped target takes up a heading of motion only
+    /// once its position estimate has left where it stopped at this χ² quantile (2 degrees of
+    /// freedom; 9.21 is the 99 % one). Default 0: off, the thesis's 3.2.13 alone. It keeps a
+    /// hovering target's heading still and delays the heading of a slow start
+    /// (docs/scenarios.md, "Noise at hover: the motion test").
+    pub heading_chi2: f64,
 }
 
 impl Default for ProjectionConfig {
@@ -212,6 +218,7 @@ impl Default for ProjectionConfig {
             cutoff_hz: 1.0,
             max_gap_s: 0.5,
             min_updates: 3,
+            heading_chi2: 0.0,
         }
     }
 }
@@ -295,6 +302,7 @@ impl ProjectionConfig {
         non_negative("projection.speed_hold_mps", self.speed_hold_mps)?;
         positive("projection.cutoff_hz", self.cutoff_hz)?;
         positive("projection.max_gap_s", self.max_gap_s)?;
+        non_negative("projection.heading_chi2", self.heading_chi2)?;
         Ok(())
     }
 }

@@ -21,6 +21,7 @@ use super::detector::{DetectOutcome, Detection, Subject, TagDetector};
 use super::error::CameraError;
 use super::frames::{isometry_from_planar, isometry_from_rpy, yaw_of};
 use super::imaging::CameraKind;
+use super::motion::PlanarFix;
 use super::projection::Projection;
 use super::render::GrayImage;
 use super::rendered::{RenderedCamera, SceneTag};
@@ -294,7 +295,12 @@ impl CameraEstimator {
                 }
                 let pos = self.uav.position();
                 let vel = self.uav.velocity();
-                let Ok(proj) = self.projection.update(t_s, vel.x, vel.y) else {
+                let pc = self.uav.covariance();
+                let fix = PlanarFix {
+                    p_m: [pos.x, pos.y],
+                    cov_m2: [[pc[(0, 0)], pc[(0, 1)]], [pc[(1, 0)], pc[(1, 1)]]],
+                };
+                let Ok(proj) = self.projection.update_at(t_s, vel.x, vel.y, Some(fix)) else {
                     self.stats.filter_rejections += 1;
                     return None;
                 };

@@ -24,6 +24,7 @@ pub mod error;
 pub mod estimator;
 pub mod frames;
 pub mod imaging;
+pub mod motion;
 pub mod projection;
 pub mod render;
 pub mod rendered;
@@ -44,6 +45,7 @@ pub use estimator::{
     AgentEstimate, CameraEstimator, CameraOutput, CameraStats, UavEstimate, UavTruth, UgvTruth,
 };
 pub use imaging::{CameraKind, Intrinsics, RenderedConfig};
+pub use motion::{MotionTest, PlanarFix, STOP_AFTER_S};
 pub use projection::{Projected, Projection};
 pub use render::{GrayImage, Rect, Renderer, TagInstance};
 pub use rendered::{RenderedCamera, SceneTag};

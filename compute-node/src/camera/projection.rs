@@ -14,12 +14,16 @@
 //! `n` times on the straight line between the two raw headings; a gap longer than `max_gap_s`
 //! restarts it at the new heading (ω_t = 0). Before the first speed above ε_v there is no
 //! heading: θ_t = ω_t = 0 and `heading_valid` is false.
+//!
+//! With `heading_chi2 > 0` and a position estimate ([`Projection::update_at`]), "v_t(k) > ε_v"
+//! also needs the target to be moving by the motion test of [`super::motion`].
 
 use atoc_control::angle::unwrap_near;
 
 use super::butterworth::Butterworth2;
 use super::config::ProjectionConfig;
 use super::error::CameraError;
+use super::motion::{MotionTest, PlanarFix};
 
 /// The target as a unicycle: heading, and the inputs (v_t, ω_t).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +49,7 @@ struct Last {
 #[derive(Debug, Clone)]
 pub struct Projection {
     speed_hold_mps: f64,
+    motion: MotionTest,
     max_gap_s: f64,
     period_s: f64,
     filter: Butterworth2,
@@ -57,6 +62,7 @@ impl Projection {
         cfg.validate()?;
         Ok(Self {
             speed_hold_mps: cfg.speed_hold_mps,
+            motion: MotionTest::new(cfg.heading_chi2),
             max_gap_s: cfg.max_gap_s,
             period_s: 1.0 / sample_rate_hz,
             filter: Butterworth2::new(cfg.cutoff_hz, sample_rate_hz)?,
@@ -67,18 +73,35 @@ impl Projection {
     /// Forgets the heading and the filter state.
     pub fn reset(&mut self) {
         self.last = None;
+        self.motion.reset();
     }
 
     /// One estimate of the planar velocity at `t_s`. Times must not decrease; a repeated time
     /// returns the previous output.
     pub fn update(&mut self, t_s: f64, vx_mps: f64, vy_mps: f64) -> Result<Projected, CameraError> {
+        self.update_at(t_s, vx_mps, vy_mps, None)
+    }
+
+    /// [`Self::update`] with the position estimate, for the motion test of `heading_chi2`
+    /// ([`super::motion`]); without one the test is skipped.
+    pub fn update_at(
+        &mut self,
+        t_s: f64,
+        vx_mps: f64,
+        vy_mps: f64,
+        fix: Option<PlanarFix>,
+    ) -> Result<Projected, CameraError> {
         if !(t_s.is_finite() && vx_mps.is_finite() && vy_mps.is_finite()) {
             return Err(CameraError::NonFinite {
                 what: "projection input",
             });
         }
         let v = vx_mps.hypot(vy_mps);
-        let moving = v > self.speed_hold_mps;
+        let fast = v > self.speed_hold_mps;
+        let moving = match fix {
+            Some(f) => self.motion.heading_from(t_s, f, fast),
+            None => fast,
+        };
         let heading = vy_mps.atan2(vx_mps);
         let Some(last) = self.last else {
             let out = if moving {

@@ -1,6 +1,7 @@
 //! The integration tests of compute-node, one binary (one link for all of them).
 mod camera_ekf;
 mod camera_estimator;
+mod camera_motion;
 mod camera_projection;
 mod camera_rendered;
 mod camera_tracking;

@@ -1,0 +1,120 @@
+//! Has the target moved from where it stopped? The test behind a new heading of motion.
+//!
+//! A hovering target's velocity estimate is noise, and at the shipped hold speed its planar
+//! speed is above ε_v in about a third of the frames (σ_v ≈ 0.035 m/s per axis at hover), each
+//! of which makes the noise's direction the heading of motion (3.2.13). A target that sets off
+//! moves away from where it stopped, which noise does not. So the target is either *stopped*
+//! or *moving*, judged on the position estimate against an anchor `p̄`, the mean of the fixes
+//! since the anchor was set, at the χ² quantile `chi2` (2 degrees of freedom):
+//!
+//! ```text
+//! far(p) = (p − p̄)ᵀ (2P)⁻¹ (p − p̄) > χ²
+//! ```
+//!
+//! - stopped: every fix joins the anchor; a fix above the hold speed that is far from it
+//!   starts moving (and a new anchor at that fix);
+//! - moving: a far fix restarts the anchor there, a near one joins it; once the anchor has
+//!   held for [`STOP_AFTER_S`], the target is stopped (at that anchor).
+//!
+//! Only a moving fix above the hold speed gives a heading. `P` is the filter's position
+//! covariance now; the mean's own covariance is taken as `P` too, since the filter's estimates
+//! are correlated in time and `P/n` would overstate how well the mean is known.
+
+/// A planar position estimate with its covariance (m, m²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarFix {
+    pub p_m: [f64; 2],
+    pub cov_m2: [[f64; 2]; 2],
+}
+
+/// A moving target whose position stays near one anchor this long is stopped \[s\]: at the
+/// default noise the anchor's radius is about 1.5 cm, so a target slower than ~3 cm/s stops.
+pub const STOP_AFTER_S: f64 = 0.5;
+
+#[derive(Debug, Clone, Copy)]
+struct Anchor {
+    sum_m: [f64; 2],
+    count: u32,
+    since_s: f64,
+}
+
+impl Anchor {
+    fn at(t_s: f64, fix: &PlanarFix) -> Self {
+        Self {
+            sum_m: fix.p_m,
+            count: 1,
+            since_s: t_s,
+        }
+    }
+
+    fn join(&mut self, fix: &PlanarFix) {
+        self.sum_m[0] += fix.p_m[0];
+        self.sum_m[1] += fix.p_m[1];
+        self.count += 1;
+    }
+
+    /// `(p − p̄)ᵀ (2P)⁻¹ (p − p̄)`; a singular or non-finite `P` counts as far.
+    fn distance(&self, fix: &PlanarFix) -> f64 {
+        let n = f64::from(self.count);
+        let d = [
+            fix.p_m[0] - self.sum_m[0] / n,
+            fix.p_m[1] - self.sum_m[1] / n,
+        ];
+        let s = fix.cov_m2;
+        let det = 2.0 * (s[0][0] * s[1][1] - s[0][1] * s[1][0]);
+        if !(det.is_finite() && det > 0.0) {
+            return f64::INFINITY;
+        }
+        (s[1][1] * d[0] * d[0] - (s[0][1] + s[1][0]) * d[0] * d[1] + s[0][0] * d[1] * d[1]) / det
+    }
+}
+
+/// Stopped or moving, with the anchor (module docs); `chi2 = 0` turns it off.
+#[derive(Debug, Clone)]
+pub struct MotionTest {
+    chi2: f64,
+    anchor: Option<Anchor>,
+    moving: bool,
+}
+
+impl MotionTest {
+    pub fn new(chi2: f64) -> Self {
+        Self {
+            chi2,
+            anchor: None,
+            moving: false,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.anchor = None;
+        self.moving = false;
+    }
+
+    /// Whether the fix at `t_s` gives a heading of motion, given whether the target's speed is
+    /// above the hold speed (`fast`). Off, that is `fast` alone.
+    pub fn heading_from(&mut self, t_s: f64, fix: PlanarFix, fast: bool) -> bool {
+        if self.chi2 <= 0.0 {
+            return fast;
+        }
+        let Some(a) = self.anchor.as_mut() else {
+            self.anchor = Some(Anchor::at(t_s, &fix));
+            return false;
+        };
+        let far = a.distance(&fix) > self.chi2;
+        if self.moving {
+            if far {
+                *a = Anchor::at(t_s, &fix);
+            } else {
+                a.join(&fix);
+                self.moving = t_s - a.since_s < STOP_AFTER_S;
+            }
+        } else if far && fast {
+            self.moving = true;
+            *a = Anchor::at(t_s, &fix);
+        } else {
+            a.join(&fix);
+        }
+        self.moving && fast
+    }
+}
