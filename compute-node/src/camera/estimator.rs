@@ -295,10 +295,9 @@ impl CameraEstimator {
                 }
                 let pos = self.uav.position();
                 let vel = self.uav.velocity();
-                let pc = self.uav.covariance();
                 let fix = PlanarFix {
-                    p_m: [pos.x, pos.y],
-                    cov_m2: [[pc[(0, 0)], pc[(0, 1)]], [pc[(1, 0)], pc[(1, 1)]]],
+                    p_m: pos.xy(),
+                    cov_m2: self.uav.covariance().fixed_view::<2, 2>(0, 0).into_owned(),
                 };
                 let Ok(proj) = self.projection.update_at(t_s, vel.x, vel.y, Some(fix)) else {
                     self.stats.filter_rejections += 1;

@@ -20,11 +20,13 @@
 //! covariance now; the mean's own covariance is taken as `P` too, since the filter's estimates
 //! are correlated in time and `P/n` would overstate how well the mean is known.
 
+use nalgebra::{Matrix2, Vector2};
+
 /// A planar position estimate with its covariance (m, m²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarFix {
-    pub p_m: [f64; 2],
-    pub cov_m2: [[f64; 2]; 2],
+    pub p_m: Vector2<f64>,
+    pub cov_m2: Matrix2<f64>,
 }
 
 /// A moving target whose position stays near one anchor this long is stopped \[s\]: at the
@@ -33,7 +35,7 @@ pub const STOP_AFTER_S: f64 = 0.5;
 
 #[derive(Debug, Clone, Copy)]
 struct Anchor {
-    sum_m: [f64; 2],
+    sum_m: Vector2<f64>,
     count: u32,
     since_s: f64,
 }
@@ -48,24 +50,17 @@ impl Anchor {
     }
 
     fn join(&mut self, fix: &PlanarFix) {
-        self.sum_m[0] += fix.p_m[0];
-        self.sum_m[1] += fix.p_m[1];
+        self.sum_m += fix.p_m;
         self.count += 1;
     }
 
-    /// `(p − p̄)ᵀ (2P)⁻¹ (p − p̄)`; a singular or non-finite `P` counts as far.
+    /// `(p − p̄)ᵀ (2P)⁻¹ (p − p̄)`; a `P` that is not positive definite counts as far.
     fn distance(&self, fix: &PlanarFix) -> f64 {
-        let n = f64::from(self.count);
-        let d = [
-            fix.p_m[0] - self.sum_m[0] / n,
-            fix.p_m[1] - self.sum_m[1] / n,
-        ];
-        let s = fix.cov_m2;
-        let det = 2.0 * (s[0][0] * s[1][1] - s[0][1] * s[1][0]);
-        if !(det.is_finite() && det > 0.0) {
-            return f64::INFINITY;
+        let d = fix.p_m - self.sum_m / f64::from(self.count);
+        match (fix.cov_m2 * 2.0).cholesky() {
+            Some(c) => d.dot(&c.solve(&d)),
+            None => f64::INFINITY,
         }
-        (s[1][1] * d[0] * d[0] - (s[0][1] + s[1][0]) * d[0] * d[1] + s[0][0] * d[1] * d[1]) / det
     }
 }
 

@@ -4,6 +4,7 @@
 use atoc_compute_node::camera::{
     MotionTest, PlanarFix, Projection, ProjectionConfig, STOP_AFTER_S,
 };
+use nalgebra::{Matrix2, Vector2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -15,8 +16,8 @@ const CHI2_99: f64 = 9.21;
 fn fix(rng: &mut ChaCha8Rng, x: f64, y: f64) -> PlanarFix {
     let n = |rng: &mut ChaCha8Rng| -> f64 { rng.sample::<f64, _>(StandardNormal) * SIGMA_M };
     PlanarFix {
-        p_m: [x + n(rng), y + n(rng)],
-        cov_m2: [[SIGMA_M * SIGMA_M, 0.0], [0.0, SIGMA_M * SIGMA_M]],
+        p_m: Vector2::new(x + n(rng), y + n(rng)),
+        cov_m2: Matrix2::identity() * (SIGMA_M * SIGMA_M),
     }
 }
 
