@@ -16,7 +16,10 @@
 //! - moving: a far fix restarts the anchor there, a near one joins it; once the anchor has
 //!   held for [`STOP_AFTER_S`], the target is stopped (at that anchor).
 //!
-//! Only a moving fix above the hold speed gives a heading. `P` is the filter's position
+//! Only a moving fix above the hold speed gives a heading. The fix that sets off
+//! ([`MotionTest::set_off`]) is where the projection restarts its heading filter: the held
+//! heading of a stopped target is no measurement of the way it leaves, and low-passing from it
+//! would only delay the new heading by the filter's lag. `P` is the filter's position
 //! covariance now; the mean's own covariance is taken as `P` too, since the filter's estimates
 //! are correlated in time and `P/n` would overstate how well the mean is known.
 
@@ -70,6 +73,7 @@ pub struct MotionTest {
     chi2: f64,
     anchor: Option<Anchor>,
     moving: bool,
+    set_off: bool,
 }
 
 impl MotionTest {
@@ -78,17 +82,20 @@ impl MotionTest {
             chi2,
             anchor: None,
             moving: false,
+            set_off: false,
         }
     }
 
     pub fn reset(&mut self) {
         self.anchor = None;
         self.moving = false;
+        self.set_off = false;
     }
 
     /// Whether the fix at `t_s` gives a heading of motion, given whether the target's speed is
     /// above the hold speed (`fast`). Off, that is `fast` alone.
     pub fn heading_from(&mut self, t_s: f64, fix: PlanarFix, fast: bool) -> bool {
+        self.set_off = false;
         if self.chi2 <= 0.0 {
             return fast;
         }
@@ -106,10 +113,17 @@ impl MotionTest {
             }
         } else if far && fast {
             self.moving = true;
+            self.set_off = true;
             *a = Anchor::at(t_s, &fix);
         } else {
             a.join(&fix);
         }
         self.moving && fast
+    }
+
+    /// Whether the last [`Self::heading_from`] was the fix where a stopped target set off
+    /// (never when off).
+    pub fn set_off(&self) -> bool {
+        self.set_off
     }
 }

@@ -16,7 +16,9 @@
 //! heading: θ_t = ω_t = 0 and `heading_valid` is false.
 //!
 //! With `heading_chi2 > 0` and a position estimate ([`Projection::update_at`]), "v_t(k) > ε_v"
-//! also needs the target to be moving by the motion test of [`super::motion`].
+//! also needs the target to be moving by the motion test of [`super::motion`], and the fix
+//! where a stopped target sets off restarts the filter at that fix's heading (ω_t = 0), as a
+//! long gap does.
 
 use atoc_control::angle::unwrap_near;
 
@@ -98,9 +100,12 @@ impl Projection {
         }
         let v = vx_mps.hypot(vy_mps);
         let fast = v > self.speed_hold_mps;
-        let moving = match fix {
-            Some(f) => self.motion.heading_from(t_s, f, fast),
-            None => fast,
+        let (moving, set_off) = match fix {
+            Some(f) => {
+                let moving = self.motion.heading_from(t_s, f, fast);
+                (moving, self.motion.set_off())
+            }
+            None => (fast, false),
         };
         let heading = vy_mps.atan2(vx_mps);
         let Some(last) = self.last else {
@@ -144,7 +149,7 @@ impl Projection {
         } else {
             last.raw_rad
         };
-        let out = if dt > self.max_gap_s {
+        let out = if dt > self.max_gap_s || set_off {
             self.filter.reset(raw);
             Projected {
                 theta_rad: raw,

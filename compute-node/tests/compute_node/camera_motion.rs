@@ -162,3 +162,84 @@ fn a_negative_quantile_is_refused() {
     let parsed: ProjectionConfig = toml::from_str("heading_chi2 = 9.21").unwrap();
     assert_eq!(parsed.heading_chi2, 9.21);
 }
+
+/// θ_t and ω_t at the first frame whose heading leaves the one held while stopped: a target
+/// that moved along +x, stopped for 3 s, and sets off at 0.5 m/s² along `dir_rad`, its
+/// velocity estimate exact. `fixes`: with the position estimate (the motion test runs).
+fn first_new_heading(chi2: f64, fixes: bool, dir_rad: f64) -> (f64, f64, f64) {
+    let cfg = ProjectionConfig {
+        speed_hold_mps: 0.05,
+        heading_chi2: chi2,
+        ..ProjectionConfig::default()
+    };
+    let mut p = Projection::new(&cfg, 30.0).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut at = |p: &mut Projection, k: usize, v: [f64; 2], xy: [f64; 2]| {
+        let f = fix(&mut rng, xy[0], xy[1]);
+        p.update_at(k as f64 * DT_S, v[0], v[1], fixes.then_some(f))
+            .unwrap()
+    };
+    for k in 0..60 {
+        at(&mut p, k, [0.5, 0.0], [0.5 * k as f64 * DT_S, 0.0]);
+    }
+    let x0 = 0.5 * 60.0 * DT_S;
+    for k in 60..150 {
+        at(&mut p, k, [0.0, 0.0], [x0, 0.0]);
+    }
+    let (c, s) = (dir_rad.cos(), dir_rad.sin());
+    for k in 150..300 {
+        let tau = (k - 150) as f64 * DT_S;
+        let (v, d) = (0.5 * tau, 0.25 * tau * tau);
+        let out = at(&mut p, k, [v * c, v * s], [x0 + d * c, d * s]);
+        if out.theta_rad.abs() > 1e-6 {
+            return (tau, out.theta_rad, out.omega_radps);
+        }
+    }
+    panic!("no new heading in 5 s");
+}
+
+#[test]
+fn a_target_that_sets_off_takes_up_its_new_heading_at_once() {
+    let dir = 2.0;
+    let (tau, theta, omega) = first_new_heading(CHI2_99, true, dir);
+    // The set-off restarts the low-pass at that fix's heading, as a long gap does.
+    assert!(
+        (theta - dir).abs() < 1e-9 && omega == 0.0,
+        "θ_t {theta} rad, ω_t {omega} rad/s at the set-off ({tau:.2} s), not {dir} and 0"
+    );
+    // Without the test the low-pass turns from the held heading: at the same frame it is
+    // still far from the new one (0.5 Hz: about 0.45 s of group delay).
+    let (tau_off, theta_off, _) = first_new_heading(0.0, true, dir);
+    assert!(tau_off <= tau, "without the test the heading came later");
+    assert!(
+        (theta_off - dir).abs() > 1.0,
+        "without the test θ_t already at {theta_off} rad"
+    );
+    let (_, theta_nofix, _) = first_new_heading(CHI2_99, false, dir);
+    assert_eq!(theta_nofix, theta_off, "without a fix the test is skipped");
+}
+
+#[test]
+fn set_off_marks_only_the_fix_where_a_stopped_target_leaves() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut t = MotionTest::new(CHI2_99);
+    let mut off = MotionTest::new(0.0);
+    let mut marks = Vec::new();
+    for k in 0..240 {
+        let tau = (k as f64 - 120.0).max(0.0) * DT_S;
+        let f = fix(&mut rng, 0.25 * tau * tau, 0.0);
+        let h = t.heading_from(k as f64 * DT_S, f, true);
+        off.heading_from(k as f64 * DT_S, f, true);
+        assert!(!off.set_off(), "the test off marked a set-off");
+        if t.set_off() {
+            assert!(h, "the set-off fix gave no heading");
+            marks.push(k);
+        }
+    }
+    assert_eq!(marks.len(), 1, "set-offs at frames {marks:?}");
+    assert!(
+        marks[0] > 120,
+        "set off at frame {} before it moved",
+        marks[0]
+    );
+}
