@@ -21,6 +21,16 @@ fn fix(rng: &mut ChaCha8Rng, x: f64, y: f64) -> PlanarFix {
     }
 }
 
+/// The projection at the shipped hold speed, with the motion test at `chi2` (0: off).
+fn projection(chi2: f64) -> Projection {
+    let cfg = ProjectionConfig {
+        speed_hold_mps: 0.05,
+        heading_chi2: chi2,
+        ..ProjectionConfig::default()
+    };
+    Projection::new(&cfg, 30.0).unwrap()
+}
+
 /// Frames of a hovering target (every one above the hold speed) that give a heading.
 fn hover_headings(test: &mut MotionTest, rng: &mut ChaCha8Rng, t0_s: f64, frames: usize) -> usize {
     (0..frames)
@@ -111,12 +121,7 @@ fn a_target_that_sets_off_gives_a_heading_at_once_and_loses_it_when_it_stops() {
 /// value then (the test keeps a heading of noise for STOP_AFTER_S after the stop, which the
 /// low-pass has settled from by then).
 fn hover_excursion(chi2: f64) -> f64 {
-    let cfg = ProjectionConfig {
-        speed_hold_mps: 0.05,
-        heading_chi2: chi2,
-        ..ProjectionConfig::default()
-    };
-    let mut p = Projection::new(&cfg, 30.0).unwrap();
+    let mut p = projection(chi2);
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut x = 0.0;
     for k in 0..60 {
@@ -167,12 +172,7 @@ fn a_negative_quantile_is_refused() {
 /// that moved along +x, stopped for 3 s, and sets off at 0.5 m/s² along `dir_rad`, its
 /// velocity estimate exact. `fixes`: with the position estimate (the motion test runs).
 fn first_new_heading(chi2: f64, fixes: bool, dir_rad: f64) -> (f64, f64, f64) {
-    let cfg = ProjectionConfig {
-        speed_hold_mps: 0.05,
-        heading_chi2: chi2,
-        ..ProjectionConfig::default()
-    };
-    let mut p = Projection::new(&cfg, 30.0).unwrap();
+    let mut p = projection(chi2);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut at = |p: &mut Projection, k: usize, v: [f64; 2], xy: [f64; 2]| {
         let f = fix(&mut rng, xy[0], xy[1]);
